@@ -25,7 +25,11 @@ acoustic model and dictionary:
    model cannot hear are set by rule: a short pause it puts before a stop is that stop's
    closure; P and B after a long pause close the lips 70 ms before their burst; two phones with
    no audible boundary between them (the same phone twice, a stop the model heard no release
-   of before another stop) share their span evenly.
+   of before another stop) share their span evenly;
+6. each run of P, B and M is moved onto the closing and opening of the lips that the sound
+   itself shows, where it shows them clearly (:mod:`ttsd.align_landmarks`): the face shuts its
+   lips at a bilabial's middle, and the model's frames alone put some of those middles outside
+   the closure.
 
 Without a transcript the recording is first recognized with the model's language model and
 aligned to what was recognized; the timing then rests on a recognition, which
@@ -54,6 +58,7 @@ import numpy as np
 from protocol.phones import Phone, timeline_json
 from protocol.tts_ops import SpeechOptionError
 from ttsd import frontend
+from ttsd.align_landmarks import refine_closures
 from ttsd.align_phones import FILLER_WORDS, MappedPhone, to_arpabet, word_phones
 from ttsd.errors import TextError
 from ttsd.lexicon import cmu_arpabet
@@ -793,6 +798,7 @@ def align(
         if not entries or (check and per_frame < MISMATCH_SCORE):
             _refuse(audio16, recognized, per_frame)
     phones = _frames_to_phones(_unheard_boundaries(_closures(segs)), rate, n_samples)
+    phones = refine_closures(phones, audio16, MODEL_RATE_HZ, rate, PAD_S)
     return Alignment(
         phones,
         rate,
