@@ -46,7 +46,8 @@ LANDMARKS_FORMAT: Final[str] = "decface-landmarks/1"
 #: the face is looked for on a copy at most this many pixels on its longer side (the HOG
 #: detector's time grows with the area); the landmarks are then found on the full image
 DETECT_MAX_SIDE: Final[int] = 1280
-#: smaller copies are enlarged once for the detector (it finds faces from about 80 px wide)
+#: smaller copies are enlarged once for the detector (it finds faces from about 80 px wide);
+#: when the enlarged copy shows no face, the copy itself is searched too
 DETECT_UPSAMPLE_BELOW: Final[int] = 640
 #: Pillow's decompression-bomb limit, raised from its default for big camera files
 MAX_PIXELS: Final[int] = 200_000_000
@@ -164,7 +165,12 @@ class Detector:
         size = (max(1, round(img.width * k)), max(1, round(img.height * k)))
         small = img if k == 1.0 else img.resize(size, Image.Resampling.BILINEAR)
         grey = np.ascontiguousarray(np.asarray(small.convert("L")))
-        rects = self.detector(grey, 1 if max(small.size) < DETECT_UPSAMPLE_BELOW else 0)
+        upsample = 1 if max(small.size) < DETECT_UPSAMPLE_BELOW else 0
+        rects = self.detector(grey, upsample)
+        if not rects and upsample:
+            # the enlarged copy's pyramid steps past some faces that the photo's own size
+            # shows (a bearded portrait, 409x512, was found only without the enlargement)
+            rects = self.detector(grey, 0)
         out = [
             (round(r.left() / k), round(r.top() / k), round(r.width() / k), round(r.height() / k))
             for r in rects

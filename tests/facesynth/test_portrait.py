@@ -171,6 +171,28 @@ def test_a_face_too_small_to_animate_is_refused(tmp_path) -> None:
     assert info.value.kind == "small" and "28 px apart" in str(info.value), info.value
 
 
+def test_a_small_photo_is_searched_unenlarged_when_the_enlargement_finds_nothing() -> None:
+    """The enlargement for small photos can step past a face the photo's own size shows; then
+    the copy itself is searched (and an enlarged find is kept as it is)."""
+    import dlib
+
+    asked: list[int] = []
+
+    def only_unenlarged(grey: np.ndarray, upsample: int) -> list:
+        asked.append(upsample)
+        return [] if upsample else [dlib.rectangle(100, 120, 300, 320)]
+
+    det = P.Detector()
+    det.detector = only_unenlarged
+    img = Image.new("RGB", (409, 512), (128, 128, 128))
+    assert det.faces(img) == [(100, 120, 201, 201)] and asked == [1, 0]
+    asked.clear()
+    det.detector = lambda grey, upsample: (
+        asked.append(upsample) or [dlib.rectangle(10, 10, 110, 110)]
+    )
+    assert det.faces(img) == [(10, 10, 101, 101)] and asked == [1]
+
+
 def _shipped_points(det) -> np.ndarray:
     return landmarks(det, P.read_photo(SHIPPED))[0]
 
