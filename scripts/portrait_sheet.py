@@ -32,10 +32,13 @@ from facesynth.visemes import TABLE  # noqa: E402
 CROP = (176, 96, 336, 320)  # eyes to chin, reference-frame pixels (fitted faces sit there too)
 SCALE = 2
 SHAPES = ("SI", "M", "F", "AA", "IY", "UW", "TH", "OW")
+#: the portraits cropped into the repository (docs/img/README.md says where each came from)
+PORTRAITS = ROOT / "docs" / "img" / "portraits"
 
 
 def default_portraits() -> list[tuple[str, Path]]:
-    """The public-domain portraits that installed packages carry (see docs/img/README.md)."""
+    """The public-domain portraits of docs/img/README.md: two that installed packages carry,
+    the others cropped into docs/img/portraits/."""
     from matplotlib import cbook
 
     return [
@@ -44,6 +47,9 @@ def default_portraits() -> list[tuple[str, Path]]:
             "Grace Hopper (US Navy)",
             Path(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)),
         ),
+        ("Charles Barkla", PORTRAITS / "barkla.jpg"),
+        ("Dmitri Mendeleev", PORTRAITS / "mendeleev.jpg"),
+        ("Henry Moseley", PORTRAITS / "moseley.jpg"),
     ]
 
 
