@@ -13,7 +13,8 @@
   the largest is used and the others are listed (``face_index`` picks another);
 * **writing** the fitted face: the mesh file (the format of :mod:`facesynth.mesh`, so it can be
   inspected and corrected by hand) beside its texture and the painted mouth parts, all or
-  nothing.
+  nothing; the parts made as colourful as the photo's skin (:mod:`facesynth.portrait_colour`:
+  a black-and-white photo gets grey teeth, tongue and mouth interior).
 
 The reference landmarks (``facesynth/data/face_landmarks.json``) are this same detector's 68
 points on the shipped texture; ``python3 -m facesynth.portrait --reference`` rewrites them.
@@ -37,11 +38,15 @@ import numpy as np
 from PIL import Image, ImageOps
 
 from facesynth import fit as fitcore
+from facesynth import portrait_colour
 from facesynth.datafile import read_json
 from facesynth.mesh import MeshError, default_mesh_path, load_mesh
 from facesynth.muscles import MuscleError
 
 REFERENCE_LANDMARKS: Final[str] = "face_landmarks.json"
+#: the shipped skin texture (the colour reference) and painted mouth parts, in the data folder
+REFERENCE_TEXTURE: Final[str] = "face.png"
+MOUTH_PARTS: Final[str] = "mouthparts.png"
 LANDMARKS_FORMAT: Final[str] = "decface-landmarks/1"
 #: the face is looked for on a copy at most this many pixels on its longer side (the HOG
 #: detector's time grows with the area); the landmarks are then found on the full image
@@ -272,8 +277,46 @@ def frame_texture(img: Image.Image, result: fitcore.Fit) -> Image.Image:
 
 
 # -- writing ---------------------------------------------------------------------------------
-def face_document(portrait: Portrait, texture_name: str, parts_name: str) -> dict[str, Any]:
-    """The mesh document of a fitted portrait, its textures named, its provenance said."""
+def parts_colour(portrait: Portrait) -> portrait_colour.PartsColour:
+    """How colourful the portrait's mouth parts are to be: its skin's chroma against the
+    shipped texture's (each inside its own landmarks)."""
+    frame_width = float(portrait.fit.mesh["frame_size"][0])
+    data = default_mesh_path().parent
+    with Image.open(data / REFERENCE_TEXTURE) as ref:
+        reference = np.asarray(ref.convert("RGB"))
+    return portrait_colour.parts_colour(
+        np.asarray(portrait.texture.convert("RGB")),
+        portrait.fit.landmarks,
+        reference,
+        reference_landmarks(),
+        frame_width,
+    )
+
+
+def write_parts(dst: Path, colour: portrait_colour.PartsColour) -> None:
+    """The shipped mouth parts at ``dst``: copied as they are when kept as painted, else with
+    their chroma scaled (PNG, alpha kept)."""
+    src = default_mesh_path().parent / MOUTH_PARTS
+    if not colour.desaturated:
+        shutil.copyfile(src, dst)
+        return
+    with Image.open(src) as im:
+        im.load()
+        mode = "RGBA" if "A" in im.getbands() or "transparency" in im.info else "RGB"
+        parts = np.asarray(im.convert(mode))
+    scaled = portrait_colour.scale_chroma(parts, colour.factor)
+    Image.fromarray(scaled, mode).save(dst, format="PNG", optimize=True)
+
+
+def face_document(
+    portrait: Portrait,
+    texture_name: str,
+    parts_name: str,
+    colour: portrait_colour.PartsColour | None = None,
+) -> dict[str, Any]:
+    """The mesh document of a fitted portrait, its textures named, its provenance said
+    (``colour``: how its mouth parts were coloured; :func:`parts_colour` when None)."""
+    colour = colour if colour is not None else parts_colour(portrait)
     doc = dict(portrait.fit.mesh)
     fitr = portrait.fit
     doc["description"] = (
@@ -286,7 +329,7 @@ def face_document(portrait: Portrait, texture_name: str, parts_name: str) -> dic
         texture_name: f"{portrait.source.name}, resampled into the reference frame "
         f"(scale {fitr.scale:.4g}, rotated {-fitr.roll_deg:.2f} degrees)",
         parts_name: "painted procedurally by scripts/build_face_mesh.py (teeth, tongue, mouth "
-        "interior)",
+        f"interior); {colour.describe()}",
     }
     doc["landmarks"] = {
         "scheme": "iBUG 300-W 68 points, frame pixels",
@@ -304,7 +347,8 @@ def face_document(portrait: Portrait, texture_name: str, parts_name: str) -> dic
 
 def write_face(portrait: Portrait, out: str | Path) -> list[Path]:
     """Write the fitted face: ``OUT.json`` (the mesh), ``OUT.png`` (its texture) and
-    ``OUT-mouthparts.png``, all or nothing.  Returns the paths written."""
+    ``OUT-mouthparts.png`` (as colourful as the photo's skin: :func:`parts_colour`), all or
+    nothing.  Returns the paths written."""
     out = Path(out)
     if out.suffix.lower() != ".json":
         raise PortraitError(f"{out}: the face file must end in .json", "input")
@@ -313,20 +357,22 @@ def write_face(portrait: Portrait, out: str | Path) -> list[Path]:
         raise PortraitError(f"{folder}: no such folder", "input")
     texture = out.with_suffix(".png")
     parts = out.with_name(out.stem + "-mouthparts.png")
-    doc = face_document(portrait, texture.name, parts.name)
     final = [texture, parts, out]
     temps = [p.with_name(f".{p.name}.{os.getpid()}.tmp") for p in final]
     try:
+        colour = parts_colour(portrait)
+        doc = face_document(portrait, texture.name, parts.name, colour)
         portrait.texture.save(temps[0], format="PNG", optimize=True)
-        shutil.copyfile(default_mesh_path().parent / "mouthparts.png", temps[1])
+        write_parts(temps[1], colour)
         temps[2].write_text(json.dumps(doc, separators=(",", ":")) + "\n", encoding="utf-8")
         load_mesh(temps[2])  # what we write must load (texture names are checked at render)
         for tmp, dst in zip(temps, final, strict=True):
             os.replace(tmp, dst)
     except (OSError, MeshError) as exc:
+        raise PortraitError(f"cannot write {out}: {exc}", "input") from exc
+    finally:  # after the renames none is left; after any failure, none may stay
         for tmp in temps:
             tmp.unlink(missing_ok=True)
-        raise PortraitError(f"cannot write {out}: {exc}", "input") from exc
     return final
 
 
