@@ -143,15 +143,15 @@ class Tally:
 
 def closure_runs(phones: Sequence[Phone]) -> int:
     """How many maximal runs of P/B/M the phones hold."""
-    return sum(
-        1
-        for i, p in enumerate(phones)
-        if p.symbol in CLOSURES and (i == 0 or phones[i - 1].symbol not in CLOSURES)
-    )
+    from ttsd.align_landmarks import bilabial_runs
+
+    return len(bilabial_runs([p.symbol for p in phones]))
 
 
 def score(true: Sequence[Phone], aligned: Sequence[Phone], rate: int) -> Tally:
     """Compare one sentence's aligned phones with the true ones (module docstring)."""
+    from ttsd.align_landmarks import bilabial_runs
+
     t = Tally()
     pairs = match([p.symbol for p in true], [p.symbol for p in aligned])
     paired = dict(pairs)
@@ -160,14 +160,7 @@ def score(true: Sequence[Phone], aligned: Sequence[Phone], rate: int) -> Tally:
         a, b = true[i], aligned[j]
         if phone_class(a.symbol) == phone_class(b.symbol) and a.start > 0:
             t.errors_ms.append(1000.0 * abs(b.start - a.start) / rate)
-    i = 0
-    while i < len(true):
-        if true[i].symbol not in CLOSURES:
-            i += 1
-            continue
-        k = i
-        while k + 1 < len(true) and true[k + 1].symbol in CLOSURES:
-            k += 1
+    for i, k in bilabial_runs([p.symbol for p in true]):
         start, end = true[i].start, true[k].end
         got = [aligned[paired[n]] if n in paired else None for n in range(i, k + 1)]
         t.closures += 1
@@ -175,7 +168,6 @@ def score(true: Sequence[Phone], aligned: Sequence[Phone], rate: int) -> Tally:
         if len(found) == len(got):
             t.inside += all(start <= b.start + b.duration / 2 < end for b in found)
             t.whole += all(start <= b.start and b.end <= end for b in found)
-        i = k + 1
     return t
 
 

@@ -149,6 +149,20 @@ def _landmarks(
     return t0 + fall * HOP_S, t0 + rise * HOP_S
 
 
+def bilabial_runs(symbols: Sequence[str]) -> list[tuple[int, int]]:
+    """(first, last) indices of each maximal run of consecutive P, B and M: one closing of the
+    lips each ("pup"; "limp" and "same morning", where they stay shut from one into the next)."""
+    runs: list[tuple[int, int]] = []
+    for n, symbol in enumerate(symbols):
+        if symbol not in BILABIALS:
+            continue
+        if runs and runs[-1][1] == n - 1:
+            runs[-1] = (runs[-1][0], n)
+        else:
+            runs.append((n, n))
+    return runs
+
+
 def refine_closures(
     phones: Sequence[Phone], audio: np.ndarray, audio_rate: int, rate: int, offset_s: float = 0.0
 ) -> list[Phone]:
@@ -156,17 +170,9 @@ def refine_closures(
     closing and opening landmarks in ``audio`` (at ``audio_rate``; sample 0 of the phones is
     ``offset_s`` into it).  Runs without clear landmarks, and the other phones, are unchanged."""
     out = list(phones)
-    i = 0
-    while i < len(out):
-        if out[i].symbol not in BILABIALS:
-            i += 1
-            continue
-        k = i
-        while k + 1 < len(out) and out[k + 1].symbol in BILABIALS:
-            k += 1
+    for i, k in bilabial_runs([p.symbol for p in out]):
         if 0 < i and k + 1 < len(out):
             _refine_run(out, i, k, audio, audio_rate, rate, offset_s)
-        i = k + 1
     return out
 
 
@@ -198,4 +204,4 @@ def _refine_run(
     out[k + 1] = Phone(nxt.symbol, opened, nxt.end - opened, nxt.stress, nxt.word)
 
 
-__all__ = ["BANDS_HZ", "BILABIALS", "band_energy_db", "refine_closures"]
+__all__ = ["BANDS_HZ", "BILABIALS", "band_energy_db", "bilabial_runs", "refine_closures"]
