@@ -23,6 +23,7 @@ watchdog) and :mod:`decface.up_run` (the run itself); this module is the subcomm
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 
 from facesynth.cli_fit import add_face_arguments
@@ -45,6 +46,47 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="audio device (default: the sound card if one opens, else loopback)",
     )
+    p.add_argument(
+        "--listen",
+        metavar="HOST",
+        default="127.0.0.1",
+        help="host the audio server and ttsd listen on (default 127.0.0.1; any other needs "
+        "--token-file, and other machines need --allow)",
+    )
+    p.add_argument(
+        "--allow",
+        metavar="CIDR",
+        action="append",
+        default=[],
+        help="the daemons also admit peers from this address or network (repeatable; "
+        "they must prove the token)",
+    )
+    p.add_argument(
+        "--token-file",
+        metavar="F",
+        default=None,
+        help="file holding the token guarding both daemons; ttsd and the face prove it "
+        "(the file is passed to them, never the token)",
+    )
+    p.add_argument(
+        "--tls-cert",
+        metavar="CERT.pem",
+        default=None,
+        help="both daemons speak TLS with this certificate chain (PEM)",
+    )
+    p.add_argument(
+        "--tls-key",
+        metavar="KEY.pem",
+        default=None,
+        help="the private key of --tls-cert (default: in the same file)",
+    )
+    p.add_argument(
+        "--tls-ca",
+        metavar="CA.pem",
+        default=None,
+        help="what ttsd, the face and up itself verify the daemons' certificate against "
+        "(default: --tls-cert itself, for a self-signed one)",
+    )
     p.add_argument("--audio-port", type=int, default=AUDIO_PORT, help="audio server port")
     p.add_argument("--tts-port", type=int, default=TTS_PORT, help="ttsd port")
     p.add_argument("--headless", action="store_true", help="no window even when a display exists")
@@ -59,15 +101,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "face_args", nargs=argparse.REMAINDER, help="arguments for `decface face` (after --)"
     )
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=run, up_parser=p)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Handle ``decface up`` (see :func:`decface.up_run.run`)."""
+    """Handle ``decface up`` (see :func:`decface.up_run.run`): bad --listen, --token-file or TLS
+    files are a usage error (status 2) before anything starts."""
     # here, not at the top: the run's modules (subprocess, the handshakes, the children) are not
     # for `decface --help`, nor for every other command, which all build this parser
+    from decface.up_run import reach_from_args
     from decface.up_run import run as run_up
 
+    try:
+        args.reach = reach_from_args(args)
+    except ValueError as exc:
+        parser = getattr(args, "up_parser", None)
+        if parser is not None:
+            parser.error(str(exc))  # usage, "decface up: error: ...", status 2
+        print(f"decface up: error: {exc}", file=sys.stderr)
+        return 2
     return run_up(args)
 
 

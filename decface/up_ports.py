@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import os
 import socket
+import ssl
 import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from protocol.auth import token_proof
 from protocol.connection import Connection, Role
 from protocol.errors import ErrorCode, ProtocolError
 from protocol.events import (
@@ -24,10 +26,36 @@ from protocol.events import (
     Welcome,
 )
 from protocol.tts_ops import TTS_PROTOCOL, TTS_PROTOCOL_VERSION
+from service.address import format_address
+from service.tls import ClientTls
 
 HOST = "127.0.0.1"
 #: How long a daemon found on a port has to answer our handshake.
 PROBE_TIMEOUT_S = 3.0
+
+
+@dataclass(frozen=True)
+class Reach:
+    """Where up's daemons listen and how they are reached: ``listen`` is the host they listen
+    on, ``connect`` the one up, ttsd and the face connect to (``listen``, or loopback for a
+    wildcard address); ``allow`` the networks they admit; ``token`` (read from ``token_file``)
+    is proven at every handshake that asks for it; ``tls`` is how clients speak TLS (None:
+    plain TCP).  The default: loopback, no token, plain TCP."""
+
+    listen: str = HOST
+    connect: str = HOST
+    token: str | None = None
+    token_file: str | None = None
+    tls: ClientTls | None = None
+    #: the networks the daemons admit besides loopback (``--allow``, and ``listen`` itself)
+    allow: tuple[str, ...] = ()
+
+    def address(self, port: int) -> str:
+        """The address clients connect to for ``port``."""
+        return format_address(self.connect, port)
+
+
+LOOPBACK = Reach()
 
 
 # -- handshakes ---------------------------------------------------------------------------------
@@ -43,40 +71,49 @@ class Probe:
     other_protocol: bool = False  # a DECface daemon of the other protocol
 
 
-def _connect(port: int, timeout: float) -> tuple[socket.socket | None, str]:
-    """A connection to HOST:port; (None, "") if nothing listens there, (None, why) if the
+def _connect(port: int, timeout: float, host: str = HOST) -> tuple[socket.socket | None, str]:
+    """A connection to host:port; (None, "") if nothing listens there, (None, why) if the
     attempt failed otherwise (it timed out: something is there, not answering)."""
     try:
-        return socket.create_connection((HOST, port), timeout=timeout), ""
+        return socket.create_connection((host, port), timeout=timeout), ""
     except ConnectionRefusedError:
         return None, ""
     except OSError as exc:
         return None, exc.strerror or str(exc) or "the connection timed out"
 
 
-def _bindable(port: int) -> bool:
-    """True when a listener could bind HOST:port now (as the daemons do: SO_REUSEADDR)."""
-    with socket.socket() as s:
+def _bindable(port: int, host: str = HOST) -> bool:
+    """True when a listener could bind host:port now (as the daemons do: SO_REUSEADDR)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            s.bind((HOST, port))
+            s.bind((host, port))
         except OSError:
             return False
     return True
 
 
-def probe_audio(port: int, timeout: float = PROBE_TIMEOUT_S) -> Probe:
-    """Who answers on HOST:port: a DECface audio server (a handshake through
-    :class:`audioserver.blocking.BlockingAudioClient`), something else, or nothing."""
+def probe_audio(port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBACK) -> Probe:
+    """Who answers on the port: a DECface audio server (a handshake through
+    :class:`audioserver.blocking.BlockingAudioClient`, proving ``reach``'s token when asked),
+    something else, or nothing."""
     # here, not at the top: the blocking client loads numpy and trio, not for decface --help
     from audioserver.blocking import AudioConnectionError, BlockingAudioClient
 
-    sock, why = _connect(port, timeout)
+    sock, why = _connect(port, timeout, reach.connect)
     if sock is None:
         return Probe("other", why) if why else Probe("free")
     sock.close()
     try:
-        client = BlockingAudioClient.connect(HOST, port, client_name="decface-up", timeout=timeout)
+        client = BlockingAudioClient.connect(
+            reach.connect,
+            port,
+            client_name="decface-up",
+            timeout=timeout,
+            token=reach.token,
+            tls=reach.tls,
+        )
     except AudioConnectionError as exc:
         return Probe(
             "other",
@@ -91,13 +128,24 @@ def probe_audio(port: int, timeout: float = PROBE_TIMEOUT_S) -> Probe:
 class TtsLink:
     """A blocking ttsd connection for up's own checks: the handshake ``ttsd.client`` makes
     (Hello ``decface-tts`` → Welcome, through :class:`protocol.connection.Connection`) and the
-    ``status`` op.  Not trio: up's stop signals must be able to interrupt it anywhere."""
+    ``status`` op; the token proven and TLS spoken as ``reach`` says.  Not trio: up's stop
+    signals must be able to interrupt it anywhere."""
 
-    def __init__(self, port: int, timeout: float = PROBE_TIMEOUT_S) -> None:
+    def __init__(
+        self, port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBACK
+    ) -> None:
         self.timeout = timeout
+        self.token = reach.token
         self._ids = 0
-        self.sock = socket.create_connection((HOST, port), timeout=timeout)
+        self.sock = socket.create_connection((reach.connect, port), timeout=timeout)
         try:
+            if reach.tls is not None:
+                try:
+                    self.sock = reach.tls.context().wrap_socket(
+                        self.sock, server_hostname=reach.tls.server_name or reach.connect
+                    )
+                except ssl.SSLError as exc:
+                    raise TtsProbeError(f"TLS failed: {exc}", ErrorCode.BadAccess) from None
             self.conn = Connection(Role.CLIENT, protocol=TTS_PROTOCOL, version=TTS_PROTOCOL_VERSION)
             self.sock.sendall(
                 self.conn.send(Hello(TTS_PROTOCOL, TTS_PROTOCOL_VERSION, "decface-up"))
@@ -121,8 +169,10 @@ class TtsLink:
     def _expect_welcome(self) -> Welcome:
         try:
             ev = self._next()
-            if isinstance(ev, Challenge):  # up holds no token: ttsd then says it refuses us
-                self.sock.sendall(self.conn.send(Auth(None)))
+            if isinstance(ev, Challenge):  # without a token ttsd then says it refuses us
+                token = self.token
+                proof = None if token is None else token_proof(token, ev.nonce, TTS_PROTOCOL)
+                self.sock.sendall(self.conn.send(Auth(proof)))
                 ev = self._next()
         except ProtocolError as exc:
             raise TtsProbeError(exc.message, exc.code) from None
@@ -167,15 +217,15 @@ class TtsProbeError(Exception):
         self.code = code
 
 
-def probe_tts(port: int, timeout: float = PROBE_TIMEOUT_S) -> Probe:
-    """Who answers on HOST:port: ttsd (a ``decface-tts`` handshake), something else, or
+def probe_tts(port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBACK) -> Probe:
+    """Who answers on the port: ttsd (a ``decface-tts`` handshake), something else, or
     nothing."""
-    sock, why = _connect(port, timeout)
+    sock, why = _connect(port, timeout, reach.connect)
     if sock is None:
         return Probe("other", why) if why else Probe("free")
     sock.close()
     try:
-        with TtsLink(port, timeout) as link:
+        with TtsLink(port, timeout, reach) as link:
             return Probe("ours", welcome=link.welcome)
     except TtsProbeError as exc:
         return Probe(
@@ -188,13 +238,15 @@ def probe_tts(port: int, timeout: float = PROBE_TIMEOUT_S) -> Probe:
         return Probe("other", f"{exc.strerror or exc}")
 
 
-def port_plan(name: str, port: int, flag: str, probe: Callable[[int], Probe]) -> Probe:
+def port_plan(
+    name: str, port: int, flag: str, probe: Callable[..., Probe], reach: Reach = LOOPBACK
+) -> Probe:
     """Probe ``port`` for daemon ``name``; a RuntimeError (one line naming the address) when it
     is held by anything we cannot use."""
-    address = f"{HOST}:{port}"
-    found = probe(port)
+    address = reach.address(port)
+    found = probe(port, reach=reach)
     if found.state == "free":
-        if not _bindable(port):
+        if not _bindable(port, reach.listen):
             raise RuntimeError(
                 f"{address} cannot be listened on (in use, not accepting "
                 f"connections): free it or pick another {flag}"
@@ -215,18 +267,23 @@ def _loopback_host(host: str) -> bool:
     return host in ("127.0.0.1", "localhost", "::1", "0.0.0.0", "::", "")
 
 
-def check_ttsd_plays_on(welcome: Welcome | None, audio_port: int, tts_port: int) -> None:
+def check_ttsd_plays_on(
+    welcome: Welcome | None, audio_port: int, tts_port: int, reach: Reach = LOOPBACK
+) -> None:
     """A reused ttsd must play on the audio server the face follows."""
     info = welcome.info if welcome is not None else {}
     where = str(info.get("audioserver", ""))
     host, _, port = where.rpartition(":")
+    host = host.strip("[]")
     if not where or (
-        port.isdigit() and int(port) == audio_port and _loopback_host(host.strip("[]"))
+        port.isdigit()
+        and int(port) == audio_port
+        and (_loopback_host(host) or host in (reach.listen, reach.connect))
     ):
         return
     raise RuntimeError(
-        f"the ttsd at {HOST}:{tts_port} plays on {where}, not on "
-        f"{HOST}:{audio_port}: stop it or pick another --tts-port or --audio-port"
+        f"the ttsd at {reach.address(tts_port)} plays on {where}, not on "
+        f"{reach.address(audio_port)}: stop it or pick another --tts-port or --audio-port"
     )
 
 
@@ -273,24 +330,29 @@ def owns_listener(pid: int, port: int) -> bool | None:
     return False
 
 
-def answers(proc: subprocess.Popen, port: int, probe: Callable[..., Probe]) -> Callable[[], bool]:
+def answers(
+    proc: subprocess.Popen, port: int, probe: Callable[..., Probe], reach: Reach = LOOPBACK
+) -> Callable[[], bool]:
     """``ready()``: our child ``proc`` answers the handshake on ``port`` (and, where /proc can
     tell, holds the listening socket itself, so a daemon that took the port first is not taken
     for it)."""
 
     def ready() -> bool:
         return (
-            probe(port, timeout=1.0).state == "ours" and owns_listener(proc.pid, port) is not False
+            probe(port, timeout=1.0, reach=reach).state == "ours"
+            and owns_listener(proc.pid, port) is not False
         )
 
     return ready
 
 
-def face_ready(tts_port: int) -> tuple[Callable[[], bool], Callable[[], None]]:
+def face_ready(
+    tts_port: int, reach: Reach = LOOPBACK
+) -> tuple[Callable[[], bool], Callable[[], None]]:
     """``ready()``: the face has subscribed to ttsd (one more subscriber than before it was
     started); and ``close()``.  Falls back to "started" if ttsd cannot say."""
     try:
-        link = TtsLink(tts_port)
+        link = TtsLink(tts_port, reach=reach)
         before = int(link.status().get("subscribers", 0))
     except (OSError, TtsProbeError, ValueError, TypeError):
         return (lambda: True), (lambda: None)

@@ -14,6 +14,7 @@ from decface.up_children import Supervisor
 from decface.up_ports import (
     HOST,
     PROBES,
+    Reach,
     answers,
     check_ttsd_plays_on,
     face_ready,
@@ -23,23 +24,106 @@ from decface.up_ports import (
 )
 from decface.up_stop import Stop, say
 from facesynth.cli_fit import face_from_args
+from service.access import is_loopback, parse_networks, peer_address
+from service.address import format_address, split_host_port
+from service.tls import ClientTls, server_context
+from service.tokens import load_token
+
+#: A wildcard --listen host and the loopback address the children then connect to.
+_WILDCARDS = {"0.0.0.0": HOST, "::": "::1"}
+
+
+def reach_from_args(args: argparse.Namespace) -> Reach:
+    """Where the daemons listen and how they are reached, from ``--listen``, ``--token-file``
+    and the TLS flags, checked with the daemons' own readers (the token file, the certificate
+    and key, the CA) so that what they would refuse is refused here, before anything starts;
+    ``ValueError`` saying what is wrong."""
+    listen = getattr(args, "listen", None) or HOST
+    host, port = split_host_port(listen, default_port=-1, what="--listen host")
+    if port != -1:
+        raise ValueError(
+            f"--listen {listen!r}: give only the host (the ports are --audio-port, --tts-port)"
+        )
+    token_file = getattr(args, "token_file", None)
+    token = load_token(token_file) if token_file else None
+    local = host == "localhost" or is_loopback(host)
+    if not local and token is None:
+        raise ValueError(
+            f"--listen {host} admits other machines: give --token-file F, a token they "
+            "must prove they hold"
+        )
+    allow = list(getattr(args, "allow", None) or [])
+    parse_networks(allow)  # a bad --allow is refused here, as the daemons would
+    if not local and host not in _WILDCARDS and peer_address(host) is not None:
+        allow.append(host)  # up, ttsd and the face connect from this address to itself
+    cert, key = getattr(args, "tls_cert", None), getattr(args, "tls_key", None)
+    ca = getattr(args, "tls_ca", None)
+    if (key or ca) and not cert:
+        raise ValueError(f"{'--tls-key' if key else '--tls-ca'} needs --tls-cert")
+    tls = None
+    if cert:
+        server_context(cert, key)  # a cert without its key, or a bad file, fails here
+        tls = ClientTls(ca=os.path.abspath(ca or cert))
+        tls.context()  # so does a CA that cannot be loaded
+    return Reach(
+        listen=host,
+        connect=_WILDCARDS.get(host, host),
+        token=token,
+        token_file=os.path.abspath(token_file) if token_file else None,
+        tls=tls,
+        allow=tuple(allow),
+    )
+
+
+def _guard_args(args: argparse.Namespace, reach: Reach) -> list[str]:
+    """A daemon's --allow, --token-file and TLS flags (the token file, never the token)."""
+    out: list[str] = []
+    for network in reach.allow:
+        out += ["--allow", network]
+    if reach.token_file:
+        out += ["--token-file", reach.token_file]
+    if reach.tls is not None:
+        out += ["--tls-cert", os.path.abspath(args.tls_cert)]
+        if args.tls_key:
+            out += ["--tls-key", os.path.abspath(args.tls_key)]
+    return out
+
+
+def _client_args(reach: Reach) -> list[str]:
+    """A client's --token-file and --tls-ca flags."""
+    out = ["--token-file", reach.token_file] if reach.token_file else []
+    if reach.tls is not None and reach.tls.ca:
+        out += ["--tls-ca", reach.tls.ca]
+    return out
 
 
 def commands(args: argparse.Namespace) -> list[tuple[str, list[str], int | None]]:
     """The three child command lines (name, argv, port it answers on)."""
+    reach = getattr(args, "reach", None) or reach_from_args(args)
     me = [sys.executable, "-m", "decface"]
-    audio = f"{HOST}:{args.audio_port}"
-    tts = f"{HOST}:{args.tts_port}"
-    server = [*me, "server", "--listen", audio]
+    audio = reach.address(args.audio_port)
+    tts = reach.address(args.tts_port)
+    guard = _guard_args(args, reach)
+    server = [*me, "server", "--listen", format_address(reach.listen, args.audio_port), *guard]
     if args.device:
         server += ["--device", args.device]
     face_args = [a for a in args.face_args if a != "--"]
-    face = [*me, "face", "--server", audio, "--ttsd", tts, *face_args]
+    face = [*me, "face", "--server", audio, "--ttsd", tts, *_client_args(reach), *face_args]
     if getattr(args, "face_file", None) is not None:
         face += ["--face", str(args.face_file)]
     if (args.headless or not os.environ.get("DISPLAY")) and "--headless" not in face:
         face.append("--headless")
-    ttsd = [*me, "ttsd", "--listen", tts, "--audioserver", audio]
+    ttsd = [
+        *me,
+        "ttsd",
+        "--listen",
+        format_address(reach.listen, args.tts_port),
+        "--audioserver",
+        audio,
+        *guard,
+    ]
+    if reach.tls is not None and reach.tls.ca:
+        ttsd += ["--audio-tls-ca", reach.tls.ca]
     if getattr(args, "engine", None) is not None:
         ttsd += ["--engine", args.engine]
     return [
@@ -51,6 +135,8 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str], int | None]
 
 def run(args: argparse.Namespace) -> int:
     """Handle ``decface up``."""
+    reach = getattr(args, "reach", None) or reach_from_args(args)
+    args.reach = reach
     # a photo is fitted here, before anything starts, so its problems stop nothing running
     args.face_file, status = face_from_args(args, "up")
     if status:
@@ -63,15 +149,17 @@ def run(args: argparse.Namespace) -> int:
         if args.audio_port == args.tts_port:
             raise RuntimeError(f"--audio-port and --tts-port are both {args.audio_port}")
         found = {
-            "audio server": port_plan("audio server", args.audio_port, "--audio-port", probe_audio),
-            "ttsd": port_plan("ttsd", args.tts_port, "--tts-port", probe_tts),
+            "audio server": port_plan(
+                "audio server", args.audio_port, "--audio-port", probe_audio, reach
+            ),
+            "ttsd": port_plan("ttsd", args.tts_port, "--tts-port", probe_tts, reach),
         }
         if found["ttsd"].state == "ours":
-            check_ttsd_plays_on(found["ttsd"].welcome, args.audio_port, args.tts_port)
+            check_ttsd_plays_on(found["ttsd"].welcome, args.audio_port, args.tts_port, reach)
         sup = Supervisor(stop)
         for name, argv, port in commands(args):
             if name in found and found[name].state == "ours":
-                say(f"reusing the {name} already running at {HOST}:{port}")
+                say(f"reusing the {name} already running at {reach.address(port or 0)}")
                 if name == "ttsd" and getattr(args, "engine", None) is not None:
                     say(
                         "warning: --engine applies to a ttsd started here, not to the one "
@@ -82,11 +170,11 @@ def run(args: argparse.Namespace) -> int:
             done: Callable[[], None] | None = None
             if port is None:
                 # the face is ready once subscribed to ttsd: count the subscribers before it starts
-                ready, done = face_ready(args.tts_port)
+                ready, done = face_ready(args.tts_port, reach)
                 proc = sup.spawn(name, argv)
             else:
                 proc = sup.spawn(name, argv)
-                ready = answers(proc, port, PROBES[name])
+                ready = answers(proc, port, PROBES[name], reach)
             try:
                 sup.wait_ready(proc, name, ready)
             except RuntimeError:
