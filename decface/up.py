@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m decface.up``."""
-    parser = argparse.ArgumentParser(prog="decface up")
+    parser = argparse.ArgumentParser(prog="decface")  # its subcommand is "decface up"
     sub = parser.add_subparsers()
     register(sub)
     return run(parser.parse_args(["up", *(argv or [])]))
