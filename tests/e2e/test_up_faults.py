@@ -57,14 +57,17 @@ def _default_signals() -> None:
 
 
 class Up:
-    """``decface up --headless --device loopback`` on free ports, its output read from a pipe."""
+    """``decface up --headless --device loopback [FLAGS]`` on free ports, its output read from a
+    pipe."""
 
-    def __init__(self, audio: int | None = None, tts: int | None = None) -> None:
+    def __init__(
+        self, audio: int | None = None, tts: int | None = None, flags: tuple[str, ...] = ()
+    ) -> None:
         free = _free_ports(2)
         self.audio = audio or free[0]
         self.tts = tts or free[1]
         self.proc = subprocess.Popen(
-            up_command(self.audio, self.tts, "--headless"),
+            up_command(self.audio, self.tts, "--headless", *flags),
             cwd=ROOT,
             env=_env(),
             stdin=subprocess.DEVNULL,

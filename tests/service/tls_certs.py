@@ -80,3 +80,29 @@ def make_certs(folder: Path, ca_name: str = "DECface test CA") -> dict[str, str]
     paths["cert"].write_bytes(cert.public_bytes(serialization.Encoding.PEM))
     paths["key"].write_bytes(_pem_key(key))
     return {k: str(v) for k, v in paths.items()}
+
+
+def make_self_signed(folder: Path) -> dict[str, str]:
+    """Write ``self.pem`` (a self-signed certificate for 127.0.0.1 / localhost, its own CA) and
+    ``self.key``; their paths."""
+    now = datetime.datetime.now(datetime.UTC)
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = _name("localhost")
+    names = x509.SubjectAlternativeName(
+        [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+    )
+    cert = (
+        x509.CertificateBuilder()
+        .subject_name(name)
+        .issuer_name(name)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - datetime.timedelta(minutes=5))
+        .not_valid_after(now + datetime.timedelta(days=1))
+        .add_extension(names, critical=False)
+        .sign(key, hashes.SHA256())
+    )
+    paths = {"cert": folder / "self.pem", "key": folder / "self.key"}
+    paths["cert"].write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    paths["key"].write_bytes(_pem_key(key))
+    return {k: str(v) for k, v in paths.items()}

@@ -1,0 +1,111 @@
+"""``decface up`` reachable from other machines: on a non-loopback address with --token-file a
+client holding the token speaks through it and one without is refused, and up's own handshakes
+prove the token (it recognises its guarded daemons: it would otherwise never see them
+"running", nor reuse them); with a self-signed certificate the daemons speak TLS, which the
+face and a client trusting that certificate speak too.  The flags: tests/test_up_remote.py."""
+
+from __future__ import annotations
+
+import signal
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from decface.up_ports import Reach, port_plan, probe_tts
+from service.tls import ClientTls
+from tests.e2e.test_up_faults import Up
+from tests.processes import ROOT
+from tests.processes import decface_env as _env
+
+SAY_S = 60
+
+
+def _own_address() -> str | None:
+    """A non-loopback IPv4 address of this machine (a peer connecting from it is not trusted
+    as local), or None."""
+    candidates: list[str] = []
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.connect(("192.0.2.1", 9))  # no packet is sent: this picks the outgoing address
+            candidates.append(s.getsockname()[0])
+    except OSError:
+        pass
+    try:
+        found = socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)
+        candidates += [str(a[4][0]) for a in found]
+    except OSError:
+        pass
+    for addr in candidates:
+        if not addr.startswith("127.") and addr != "0.0.0.0":
+            return str(addr)
+    return None
+
+
+@pytest.fixture
+def up():
+    made: list[Up] = []
+
+    def start(*flags: str) -> Up:
+        made.append(Up(flags=flags))
+        return made[-1]
+
+    yield start
+    for u in made:
+        u.cleanup()
+
+
+def _say(ttsd: str, *flags: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "decface", "say", "Hello there.", "--ttsd", ttsd, *flags],
+        cwd=ROOT,
+        env=_env(),
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=SAY_S,
+    )
+
+
+def _stop(u) -> None:
+    u.proc.send_signal(signal.SIGTERM)
+    assert u.finish() == 0, u.text
+
+
+def test_a_token_guarded_up_on_a_network_address(up, tmp_path):
+    host = _own_address()
+    if host is None:
+        pytest.skip("this machine has no non-loopback address")
+    token = tmp_path / "token"
+    token.write_text("a shared secret\n")
+    u = up("--listen", host, "--token-file", str(token)).started()
+    ttsd = f"{host}:{u.tts}"
+    with_token = _say(ttsd, "--token-file", str(token))
+    assert with_token.returncode == 0 and "utterance" in with_token.stdout, with_token
+    without = _say(ttsd)
+    assert without.returncode != 0, without
+    assert "requires a token" in without.stderr, without
+    # up's handshake proves the token: a second up finds ttsd "ours" (reused), a tokenless
+    # one is refused
+    reach = Reach(listen=host, connect=host, token="a shared secret")
+    assert port_plan("ttsd", u.tts, "--tts-port", probe_tts, reach).state == "ours"
+    with pytest.raises(RuntimeError, match="refuses us"):
+        port_plan("ttsd", u.tts, "--tts-port", probe_tts, Reach(listen=host, connect=host))
+    _stop(u)
+
+
+def test_up_with_a_self_signed_certificate_speaks_tls(up, tmp_path):
+    from tests.service.tls_certs import make_self_signed
+
+    pem = make_self_signed(tmp_path)
+    u = up("--tls-cert", pem["cert"], "--tls-key", pem["key"]).started()
+    ttsd = f"127.0.0.1:{u.tts}"
+    trusted = _say(ttsd, "--tls-ca", pem["cert"])
+    assert trusted.returncode == 0 and "utterance" in trusted.stdout, trusted
+    plain = _say(ttsd)
+    assert plain.returncode != 0, plain
+    assert "TLS" in plain.stderr, plain
+    tls = Reach(tls=ClientTls(ca=pem["cert"]))
+    assert port_plan("ttsd", u.tts, "--tts-port", probe_tts, tls).state == "ours"
+    _stop(u)
