@@ -15,6 +15,12 @@ Starts the audio server (a real DAC when one opens, else the loopback device), t
   small watchdog process does it elsewhere).  The shutdown never depends on writing to stdout or
   stderr: a status line to a closed pipe or a hung-up terminal is dropped.
 
+* ``--listen HOST`` (loopback by default), ``--allow``, ``--token-file`` and ``--tls-cert/
+  --tls-key`` go to both daemons, the token file (never the token) and the certificate as CA
+  (or ``--tls-ca``) to ttsd's audio connection and the face; up's own handshakes prove the token
+  and speak TLS, so a guarded daemon already running is reused.  A host other than loopback
+  needs a token; bad files are usage errors (status 2) before anything starts.
+
 The parts: :mod:`decface.up_stop` (stop signals, status lines), :mod:`decface.up_ports` (port
 probes and handshakes), :mod:`decface.up_children` (the children, the parent-death signal, the
 watchdog) and :mod:`decface.up_run` (the run itself); this module is the subcommand's parser.
