@@ -11,7 +11,12 @@ rate with a phoneme stream (:mod:`ttsd.recorded`).  :class:`CommandEngine` is th
 runner, a thin layer: the template is split into an argument list once (``shlex``; never a
 shell), ``{text}`` and ``{out}`` are replaced inside the arguments (the text is one argument
 whatever it holds; a template without ``{text}`` gets the text on standard input; without
-``{out}`` the WAV is read from standard output), the command runs in its own process group
+``{out}`` the WAV is read from standard output), ``{rate}`` is the speaking rate asked for, in
+words per minute, an integer (the request's rate, an inline ``[:rate N]`` before the first words,
+else :data:`protocol.tts_ops.DEFAULT_RATE_WPM`; a preset with a narrower range,
+:data:`PRESET_RATE_RANGES`, clamps it there with a warning), ``{stretch}`` the same rate as a
+duration factor for flite's ``--setf duration_stretch=`` (:data:`FLITE_NATIVE_WPM` / rate, three
+decimals: 1 is flite's own pace, below 1 faster), the command runs in its own process group
 with a time limit (the whole group is killed on timeout), its output is capped in size, and a
 command that fails, hangs, writes nothing or writes something that is not a WAV file raises
 :class:`EngineError` naming what happened, with the tail of its standard error.
@@ -19,6 +24,12 @@ command that fails, hangs, writes nothing or writes something that is not a WAV 
 Phone timing: espeak-ng reports phoneme durations only through ``--pho`` with an MBROLA voice
 (the MBROLA program and voices, outside Debian main); with its own voices ``--pho`` prints
 nothing and ``-x`` gives phonemes without times, so every engine here is aligned.
+
+Inline input (:mod:`ttsd.inline`) is not the engine's language: bracketed commands and DECtalk
+phonemic text are taken out of the text the engine reads (and aligns to), each with a warning
+naming what does not apply; only a ``[:rate N]`` before the first words is kept, as the rate
+(clamped into RATE_WPM_MIN..RATE_WPM_MAX as DECtalk does), since the engine speaks a text at one
+rate.
 """
 
 from __future__ import annotations
@@ -39,19 +50,37 @@ from typing import IO, Final, Protocol
 import numpy as np
 
 from protocol.phones import Phone
+from protocol.tts_ops import DEFAULT_RATE_WPM
+from ttsd import inline
 from ttsd.align import AlignError, read_wav
+from ttsd.frontend import _inline_rate
 from ttsd.recorded import Prepared, scale_phones, to_device_rate
 from ttsd.recorded import prepare as align_recording
 
 #: Named engines: the program, and its command template.
 PRESETS: Final[dict[str, str]] = {
-    "espeak-ng": "espeak-ng -w {out} -- {text}",
-    "flite": "flite -t {text} -o {out}",
+    "espeak-ng": "espeak-ng -s {rate} -w {out} -- {text}",
+    "flite": "flite --setf duration_stretch={stretch} -t {text} -o {out}",
 }
+#: The rates (words per minute) a preset's program takes; ``{rate}`` is clamped into them with a
+#: warning.  espeak-ng: its library header (speak_lib.h, ``espeakRATE``) gives "Values 80 to
+#: 450" (``--help`` and the man page give only the default, 175).  Measured with espeak-ng 1.51
+#: here: ``-s 20`` and ``-s 60`` give the same audio as ``-s 80``; above 450 this build still
+#: speeds up (through sonic), which a build without it need not, so the documented range is kept.
+PRESET_RATE_RANGES: Final[dict[str, tuple[int, int]]] = {"espeak-ng": (80, 450)}
+#: flite's own speaking rate (its default voice, kal), words per minute, for ``{stretch}``.
+#: Measured with flite 2.2 here on five sentences (82 words; tests/ttsd/test_engine_rate.py's
+#: SENTENCES) as words / speech duration, leading and trailing silence cut (samples under 2 % of
+#: the peak): 82 words in 21.91 s = 224.6 wpm.  Our Klatt voices measured the same way at
+#: ``rate_wpm=180`` give 181 wpm, so the figure is on our scale; with it, flite at 180 and 300
+#: requested measured 197 and 330 wpm (duration_stretch is not quite proportional).
+FLITE_NATIVE_WPM: Final[float] = 225.0
 #: Apt packages that install the presets' programs (Debian, Ubuntu).
 PRESET_PACKAGES: Final[dict[str, str]] = {"espeak-ng": "espeak-ng", "flite": "flite"}
 #: Placeholders a template may hold.
-PLACEHOLDERS: Final[tuple[str, ...]] = ("text", "out")
+PLACEHOLDERS: Final[tuple[str, ...]] = ("text", "out", "rate", "stretch")
+#: The placeholders that carry the speaking rate.
+RATE_PLACEHOLDERS: Final[tuple[str, ...]] = ("rate", "stretch")
 #: Default time limit on one run of the engine (s).
 TIMEOUT_S: Final[float] = 30.0
 #: Default cap on what the engine writes (its WAV file or standard output), bytes.
@@ -83,20 +112,22 @@ class EngineSpeech:
     samples: np.ndarray
     sample_rate: int
     phones: list[Phone] | None = None
+    warnings: tuple[str, ...] = ()
 
 
 class Engine(Protocol):
-    """A text-to-speech engine: ``name`` for messages, ``synthesize(text)`` → speech (raises
-    :class:`EngineError`)."""
+    """A text-to-speech engine: ``name`` for messages, ``uses_rate`` whether it speaks at the
+    rate asked for, ``synthesize(text, rate_wpm)`` → speech (raises :class:`EngineError`)."""
 
     name: str
+    uses_rate: bool
 
-    def synthesize(self, text: str) -> EngineSpeech: ...
+    def synthesize(self, text: str, rate_wpm: float | None = None) -> EngineSpeech: ...
 
 
 def parse_template(spec: str) -> list[str]:
     """A preset name or a command template → the template's argument list.  ValueError for an
-    empty template, unbalanced quotes, or a placeholder other than ``{text}`` and ``{out}``."""
+    empty template, unbalanced quotes, or a placeholder not in :data:`PLACEHOLDERS`."""
     spec = spec.strip()
     template = PRESETS.get(spec, spec)
     try:
@@ -114,17 +145,25 @@ def parse_template(spec: str) -> list[str]:
             if name not in PLACEHOLDERS:
                 raise ValueError(
                     f"engine command {spec!r}: unknown placeholder {{{name}}} "
-                    "(use {text} and {out})"
+                    f"(use {', '.join('{' + p + '}' for p in PLACEHOLDERS)})"
                 )
     if "{" in argv[0]:
         raise ValueError(f"engine command {spec!r}: the program name cannot be a placeholder")
     return argv
 
 
-def expand(argv: list[str], text: str, out: str) -> list[str]:
-    """The template's arguments with ``{text}`` and ``{out}`` replaced, in one pass (text that
-    itself holds ``{out}`` stays as it is)."""
-    values = {"text": text, "out": out}
+def expand(argv: list[str], text: str, out: str, rate_wpm: float = DEFAULT_RATE_WPM) -> list[str]:
+    """The template's arguments with the placeholders replaced, in one pass (text that itself
+    holds ``{out}`` stays as it is): ``{rate}`` is ``rate_wpm`` rounded to an integer,
+    ``{stretch}`` :data:`FLITE_NATIVE_WPM` / ``rate_wpm`` to three decimals."""
+    if not rate_wpm > 0:
+        raise ValueError(f"rate {rate_wpm!r} words per minute is not positive")
+    values = {
+        "text": text,
+        "out": out,
+        "rate": str(round(rate_wpm)),
+        "stretch": f"{FLITE_NATIVE_WPM / rate_wpm:.3f}",
+    }
     return [_PLACEHOLDER.sub(lambda m: values.get(m.group(1), m.group(0)), a) for a in argv]
 
 
@@ -260,10 +299,33 @@ class CommandEngine:
         self.max_bytes = int(max_bytes)
         self.uses_text = any("{text}" in a for a in self.argv)
         self.uses_out = any("{out}" in a for a in self.argv)
+        self.uses_rate = any(
+            name in RATE_PLACEHOLDERS for a in self.argv for name in _PLACEHOLDER.findall(a)
+        )
+        self.rate_range = PRESET_RATE_RANGES.get(self.spec)
 
-    def synthesize(self, text: str) -> EngineSpeech:
-        """Run the command for ``text``; the WAV it wrote, read (any rate, width, channel count;
-        mixed to mono).  Raises :class:`EngineError`."""
+    def engine_rate(self, rate_wpm: float | None, warnings: list[str]) -> float:
+        """The rate ``{rate}`` / ``{stretch}`` stand for: ``rate_wpm`` (None: the default),
+        clamped into the preset's range (:data:`PRESET_RATE_RANGES`) with a warning."""
+        rate = float(DEFAULT_RATE_WPM if rate_wpm is None else rate_wpm)
+        if self.rate_range is not None and self.uses_rate:
+            low, high = self.rate_range
+            if not low <= round(rate) <= high:
+                clamped = float(min(max(round(rate), low), high))
+                warnings.append(
+                    f"engine {self.name} speaks at {low}..{high} words per minute; "
+                    f"{rate:g} asked, using {clamped:g}"
+                )
+                rate = clamped
+        return rate
+
+    def synthesize(self, text: str, rate_wpm: float | None = None) -> EngineSpeech:
+        """Run the command for ``text`` at ``rate_wpm`` (None: the default rate; it applies
+        when the template holds ``{rate}`` or ``{stretch}``); the WAV it wrote, read (any rate,
+        width, channel count; mixed to mono), with the warnings of a clamped rate.  Raises
+        :class:`EngineError`."""
+        warnings: list[str] = []
+        rate = self.engine_rate(rate_wpm, warnings)
         if "\x00" in text:
             raise EngineError(
                 "the text holds a NUL character, which no command line can carry", "text"
@@ -271,7 +333,7 @@ class CommandEngine:
         with tempfile.TemporaryDirectory(prefix="decface-engine-") as folder:
             where = Path(folder)
             out = where / "speech.wav"
-            argv = expand(self.argv, text, str(out))
+            argv = expand(self.argv, text, str(out), rate)
             try:
                 run = run_command(
                     argv,
@@ -324,25 +386,109 @@ class CommandEngine:
                     f"engine {self.name} wrote something that is not a usable WAV file: {detail}",
                     "format",
                 ) from None
-        return EngineSpeech(recording.samples, recording.sample_rate)
+        return EngineSpeech(recording.samples, recording.sample_rate, warnings=tuple(warnings))
 
 
-def prepare(engine: Engine, text: str, device_rate: int | None = None) -> Prepared:
-    """Speak ``text`` with ``engine`` and find its phoneme stream: the engine's own phones, else
-    a forced alignment to ``text`` (the transcript is known, so no mismatch check); samples and
-    phones at ``device_rate`` (None: the engine's rate).  A :class:`ttsd.recorded.Prepared`;
-    raises :class:`EngineError` (``align`` when the aligner cannot place the text: the engine
-    said something else, or nothing)."""
-    if not re.search(r"\w", text):  # nothing to say (as the Klatt voices: no audio)
-        return Prepared(np.zeros(0, np.int16), device_rate or 8000, [], text)
-    speech = engine.synthesize(text)
-    rate = device_rate or speech.sample_rate
+@dataclass(frozen=True, slots=True)
+class EngineInput:
+    """What an engine is given of a text: ``text`` without the inline commands and phonemic
+    text, the ``rate_wpm`` of a ``[:rate N]`` before the first words (None: none), and the
+    settings the text set that the engine cannot follow (``voice``, ``rate``, ``pauses``,
+    ``emphasis``, ``phonemes``)."""
+
+    text: str
+    rate_wpm: float | None
+    ignored: frozenset[str]
+
+
+def engine_input(text: str, warnings: list[str]) -> EngineInput:
+    """``text`` as an engine reads it (:class:`EngineInput`): DECtalk inline input
+    (:mod:`ttsd.inline`) taken out, each bracket a space; a ``[:rate N]`` before the first
+    words kept as the rate, clamped into RATE_WPM_MIN..RATE_WPM_MAX with a warning as DECtalk
+    does (the last such one wins); parse warnings (an unknown command, a bad value) added to
+    ``warnings``."""
+    pieces: list[str] = []
+    rate: float | None = None
+    ignored: set[str] = set()
+    spoken = False
+    for seg in inline.parse(text, warnings):
+        if seg.kind == "text":
+            pieces.append(seg.text)
+            spoken = spoken or bool(re.search(r"\w", seg.text))
+            continue
+        pieces.append(" ")
+        if seg.kind == "phonemes":
+            ignored.add("phonemes")
+        elif seg.name == "rate" and isinstance(seg.value, float):
+            if spoken:
+                ignored.add("rate")
+            else:
+                rate = _inline_rate(seg.value, warnings)
+        elif seg.name in ("comma", "period"):
+            ignored.add("pauses")
+        else:
+            ignored.add(seg.name)
+    return EngineInput("".join(pieces).strip(), rate, frozenset(ignored))
+
+
+#: The settings an engine may not follow, in the order a warning names them.
+_SETTINGS: Final[tuple[str, ...]] = ("voice", "rate", "pauses", "emphasis", "phonemes")
+
+
+def ignored_warning(engine: Engine, ignored: set[str] | frozenset[str]) -> str | None:
+    """The warning naming the ``ignored`` settings (None: none): a template without a rate
+    placeholder speaks at the engine's own rate, one with it at the rate asked for (only a
+    ``[:rate N]`` after the first words is then ignored)."""
+    names = [n for n in _SETTINGS if n in ignored]
+    if not names:
+        return None
+    shown = [
+        {"phonemes": "phonemic text", "emphasis": "[:emphasis]"}.get(n, n)
+        + (" after the first words" if n == "rate" and engine.uses_rate else "")
+        for n in names
+    ]
+    listed = shown[0] if len(shown) == 1 else ", ".join(shown[:-1]) + " and " + shown[-1]
+    own = "voice" if engine.uses_rate else "voice and rate"
+    verb = "does" if len(shown) == 1 else "do"
+    return f"engine {engine.name} speaks in its own {own}: {listed} {verb} not apply"
+
+
+def prepare(
+    engine: Engine,
+    text: str,
+    device_rate: int | None = None,
+    *,
+    rate_wpm: float | None = None,
+    ignored: tuple[str, ...] | list[str] = (),
+) -> Prepared:
+    """Speak ``text`` with ``engine`` at ``rate_wpm`` (None: the default; a ``[:rate N]``
+    before the first words of ``text`` overrides it) and find its phoneme stream: the engine's
+    own phones, else a forced alignment to the text the engine read (:func:`engine_input`; the
+    transcript is known, so no mismatch check); samples and phones at ``device_rate`` (None:
+    the engine's rate).  ``ignored``: the request's settings the engine does not follow
+    (``voice``, ``pauses``), named in a warning with those the text set.  A
+    :class:`ttsd.recorded.Prepared`; raises :class:`EngineError` (``align`` when the aligner
+    cannot place the text: the engine said something else, or nothing)."""
+    warnings: list[str] = []
+    said = engine_input(text, warnings)
+    not_applied = set(ignored) | said.ignored
+    rate = said.rate_wpm if said.rate_wpm is not None else rate_wpm
+    if (said.rate_wpm is not None or rate_wpm is not None) and not engine.uses_rate:
+        not_applied.add("rate")
+    note = ignored_warning(engine, not_applied)
+    if note is not None:
+        warnings.append(note)
+    if not re.search(r"\w", said.text):  # nothing to say (as the Klatt voices: no audio)
+        return Prepared(np.zeros(0, np.int16), device_rate or 8000, [], text, warnings=warnings)
+    speech = engine.synthesize(said.text, rate)
+    warnings.extend(speech.warnings)
+    rate_hz = device_rate or speech.sample_rate
     if speech.phones is not None:
-        samples = to_device_rate(speech.samples, speech.sample_rate, rate)
-        phones = scale_phones(speech.phones, speech.sample_rate, rate, len(samples))
-        return Prepared(samples, rate, phones, text)
+        samples = to_device_rate(speech.samples, speech.sample_rate, rate_hz)
+        phones = scale_phones(speech.phones, speech.sample_rate, rate_hz, len(samples))
+        return Prepared(samples, rate_hz, phones, said.text, warnings=warnings)
     try:
-        return align_recording(speech.samples, speech.sample_rate, rate, text, check=False)
+        got = align_recording(speech.samples, speech.sample_rate, rate_hz, said.text, check=False)
     except AlignError as exc:
         if exc.kind == "unavailable":
             raise EngineError(
@@ -351,16 +497,23 @@ def prepare(engine: Engine, text: str, device_rate: int | None = None) -> Prepar
         raise EngineError(
             f"engine {engine.name}: its speech cannot be aligned to the text ({exc})", "align"
         ) from None
+    got.warnings[:0] = warnings
+    return got
 
 
 __all__ = [
     "CommandEngine",
     "Engine",
     "EngineError",
+    "EngineInput",
     "EngineSpeech",
+    "FLITE_NATIVE_WPM",
     "PRESETS",
+    "PRESET_RATE_RANGES",
     "available_presets",
+    "engine_input",
     "expand",
+    "ignored_warning",
     "parse_template",
     "prepare",
     "run_command",
