@@ -113,8 +113,7 @@ class OtherSpeech:
             if job in self._waiting:
                 self._waiting.remove(job)
             raise
-        job.items = self._prepared_items(prepared)
-        job.warnings.extend(prepared.warnings)
+        job.items = self._prepared_items(prepared)  # its warnings come with its phones
         return prepared
 
     def _prepared_items(self, prepared: Prepared) -> Callable[[int], Any]:
@@ -171,25 +170,36 @@ class OtherSpeech:
         """The ``synthesize`` items of ``params`` spoken by the engine, at ``rate``."""
         assert self.engine is not None
         prepared = await self._prepare(
-            f"engine {self.engine.name}", engines.prepare, self.engine, params.text, rate
+            f"engine {self.engine.name}",
+            engines.prepare,
+            self.engine,
+            params.text,
+            rate,
+            **self._engine_settings(params),
         )
         return prepared.items()
+
+    def _engine_settings(self, params: SpeechParams) -> dict[str, Any]:
+        """The keyword arguments of :func:`ttsd.engines.prepare` for ``params``: the rate, and
+        the settings given that an engine does not follow (named in the reply's warning)."""
+        ignored = []
+        if params.voice not in (None, self.default_voice):
+            ignored.append("voice")
+        if params.comma_ms is not None or params.period_ms is not None:
+            ignored.append("pauses")
+        return {"rate_wpm": params.rate_wpm, "ignored": tuple(ignored)}
 
     async def _engine_job(self, params: SpeechParams) -> Any:
         """A queued job for ``params`` spoken by the engine (run and aligned now)."""
         assert self.engine is not None
         job = self._job(dataclasses.replace(params, voice=self.engine.name))
         await self._prepare_job(
-            job, f"engine {self.engine.name}", engines.prepare, self.engine, params.text, self.rate
+            job,
+            f"engine {self.engine.name}",
+            engines.prepare,
+            self.engine,
+            params.text,
+            self.rate,
+            **self._engine_settings(params),
         )
-        if (
-            params.voice not in (None, self.default_voice)
-            or params.rate_wpm is not None
-            or params.comma_ms is not None
-            or params.period_ms is not None
-        ):
-            job.warnings.append(
-                f"engine {self.engine.name} speaks in its own voice and rate: "
-                "voice, rate and pauses do not apply"
-            )
         return job
