@@ -75,8 +75,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="speak TEXT with another TTS engine instead of the Klatt voices: a "
         "preset (espeak-ng, flite) or a command template such as "
         "'flite -voice slt -t {text} -o {out}'; the mouth follows a forced "
-        "alignment of its speech to TEXT (pocketsphinx); --voice, --rate, --comma, "
-        "--period and --sample-rate then do not apply",
+        "alignment of its speech to TEXT (pocketsphinx); --rate applies where the "
+        "template holds {rate} (words per minute) or {stretch} (flite's "
+        "duration_stretch), as the presets do; --voice, --comma, --period and "
+        "--sample-rate do not",
     )
     p.add_argument(
         "--force",

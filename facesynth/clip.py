@@ -163,11 +163,12 @@ def render_engine(
     """The face speaking ``text`` in another TTS engine's voice (``engine``: a preset such as
     ``espeak-ng`` / ``flite`` or a command template, :func:`ttsd.api.synthesize_with_engine`),
     lip-synced to its speech by forced alignment to ``text``; the clip's sound is the engine's
-    at its own rate.  ``options``' voice, rate, pauses and sample rate do not apply.  Raises
+    at its own sample rate.  ``options``' rate applies where the engine's template holds
+    ``{rate}`` or ``{stretch}`` (the presets do); its voice, pauses and sample rate do not.  Raises
     ValueError (a bad engine) or ttsd's ``EngineError`` before writing anything."""
     targets = _Targets(out, wav, timeline, timeline_format, progress)
     started = time.perf_counter()
-    speech = tts.synthesize_with_engine(engine, text)
+    speech = tts.synthesize_with_engine(engine, text, rate_wpm=options.rate_wpm)
     if not len(speech.samples):
         raise ValueError("nothing to say: the text has no words")
     return _write_clip(

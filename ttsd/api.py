@@ -280,17 +280,28 @@ def align(
 
 
 def synthesize_with_engine(
-    engine: str, text: str, *, sample_rate: int | None = None, timeout_s: float | None = None
+    engine: str,
+    text: str,
+    *,
+    sample_rate: int | None = None,
+    timeout_s: float | None = None,
+    rate_wpm: float | None = None,
 ) -> Synthesis:
     """``text`` spoken by another TTS engine (:mod:`ttsd.engines`: a preset name such as
     ``espeak-ng`` or ``flite``, or a command template with ``{text}`` and ``{out}``), with its
     phoneme stream found by forced alignment to ``text`` — a :class:`Synthesis` at the
-    engine's own rate (or ``sample_rate``).  Needs the engine's program and pocketsphinx.
-    Raises ValueError for a bad template or a missing program, and
-    :class:`ttsd.engines.EngineError` when the engine fails for this text."""
+    engine's own rate (or ``sample_rate``), spoken at ``rate_wpm`` words per minute (None: the
+    default) when the template holds ``{rate}`` or ``{stretch}`` (the presets do).  Needs the
+    engine's program and pocketsphinx.  Raises ValueError for a bad template or a missing
+    program, and :class:`ttsd.engines.EngineError` when the engine fails for this text."""
     runner = CommandEngine(engine, timeout_s=TIMEOUT_S if timeout_s is None else timeout_s)
-    got = prepare_engine_speech(runner, text, sample_rate)
-    return Synthesis(got.samples, got.sample_rate, got.phones, runner.name, 0.0, list(got.warnings))
+    if rate_wpm is not None:
+        rate_wpm = check_rate_wpm(rate_wpm, "rate_wpm")
+    got = prepare_engine_speech(runner, text, sample_rate, rate_wpm=rate_wpm)
+    shown = float(rate_wpm or DEFAULT_RATE_WPM) if runner.uses_rate else 0.0
+    return Synthesis(
+        got.samples, got.sample_rate, got.phones, runner.name, shown, list(got.warnings)
+    )
 
 
 __all__ = [
