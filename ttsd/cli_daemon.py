@@ -154,8 +154,12 @@ def add_daemon_arguments(p: argparse.ArgumentParser) -> None:
         "(espeak-ng, flite) or a command template such as "
         "'flite -voice slt -t {text} -o {out}' ({text}: the text, one argument; "
         "{out}: the WAV file to write, else it is read from standard output; "
-        "no {text}: the text comes on standard input); its speech is aligned "
-        "to the text (pocketsphinx) for the faces",
+        "no {text}: the text comes on standard input; {rate}: the rate asked for, "
+        "words per minute, an integer, default 180; {stretch}: that rate as flite's "
+        "--setf duration_stretch= factor); the presets speak at the rate asked for "
+        "(espeak-ng -s {rate}, clamped to its 80..450; flite duration_stretch); "
+        "voice and pauses do not apply; its speech is aligned to the text "
+        "(pocketsphinx) for the faces",
     )
     p.add_argument(
         "--engine-timeout",
