@@ -105,14 +105,13 @@ def test_the_rhubarb_json_check_fails_on_what_breaks_the_format(breakage):
         '{"time": 12, "type": "viseme", "value": "P"}',
         '{"time": 12, "type": "viseme"}',
         '["time", 12]',
+        '{"time": 5, "type": "viseme", "value": "p"}',  # time going back
     ],
 )
 def test_the_polly_check_fails_on_what_breaks_the_format(line):
     good = (DATA / "polly_example.jsonl").read_text()
     with pytest.raises(AssertionError):
         check_polly_marks(good + line + "\n")
-    with pytest.raises(AssertionError):  # and time going back
-        check_polly_marks(good + '{"time": 5, "type": "viseme", "value": "p"}\n')
 
 
 def test_rhubarb_tsv_and_json_follow_the_format():
