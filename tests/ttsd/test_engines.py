@@ -10,7 +10,6 @@ import shlex
 import shutil
 import sys
 import time
-import wave
 
 import numpy as np
 import pytest
@@ -278,18 +277,13 @@ def test_the_presets_speak_and_are_aligned_to_the_text(preset):
     assert words[0].start <= loud[0] + 800 and loud[-1] <= words[-1].end + 800
 
 
-def test_the_preset_output_is_a_real_wav(tmp_path):
+def test_the_preset_output_is_a_real_wav():
     if shutil.which("espeak-ng") is None:
         pytest.skip("espeak-ng is not installed (apt-get install espeak-ng)")
+    # leading dashes are text to speak, not options (espeak-ng --help writes no WAV)
     speech = CommandEngine("espeak-ng").synthesize("-- dashes first --help")
     assert speech.sample_rate == 22050 and len(speech.samples) > 22050 // 2
-    out = tmp_path / "check.wav"
-    with wave.open(str(out), "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(speech.sample_rate)
-        w.writeframes(speech.samples.tobytes())
-    assert out.stat().st_size > 1000
+    assert np.abs(speech.samples.astype(int)).max() > 2000  # speech, not silence
 
 
 @pytest.mark.parametrize(
