@@ -6,27 +6,17 @@ from __future__ import annotations
 
 import os
 import socket
-import ssl
 import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-from protocol.auth import token_proof
-from protocol.connection import Connection, Role
-from protocol.errors import ErrorCode, ProtocolError
-from protocol.events import (
-    NEED_DATA,
-    Auth,
-    Challenge,
-    ErrorReply,
-    Event,
-    Hello,
-    Reply,
-    Request,
-    Welcome,
-)
+from protocol.errors import ErrorCode
+from protocol.events import Welcome
 from protocol.tts_ops import TTS_PROTOCOL, TTS_PROTOCOL_VERSION
 from service.address import format_address
+from service.blocking import BlockingClient
+from service.errors import LinkError, ServiceError
 from service.tls import ClientTls
 
 HOST = "127.0.0.1"
@@ -125,96 +115,30 @@ def probe_audio(port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOP
         return Probe("ours", welcome=client.welcome)
 
 
-class TtsLink:
-    """A blocking ttsd connection for up's own checks: the handshake ``ttsd.client`` makes
-    (Hello ``decface-tts`` → Welcome, through :class:`protocol.connection.Connection`) and the
-    ``status`` op; the token proven and TLS spoken as ``reach`` says.  Not trio: up's stop
-    signals must be able to interrupt it anywhere."""
+class TtsLink(BlockingClient):
+    """A blocking ttsd connection for up's own checks: ttsd's handshake (Hello ``decface-tts``
+    → Welcome, the token proven and TLS spoken as ``reach`` says) and its ``status`` op, both
+    :class:`service.blocking.BlockingClient`'s.  Not trio: up's stop signals must be able to
+    interrupt it anywhere."""
 
-    def __init__(
-        self, port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBACK
-    ) -> None:
-        self.timeout = timeout
-        self.token = reach.token
-        self._ids = 0
-        self.sock = socket.create_connection((reach.connect, port), timeout=timeout)
-        try:
-            if reach.tls is not None:
-                try:
-                    self.sock = reach.tls.context().wrap_socket(
-                        self.sock, server_hostname=reach.tls.server_name or reach.connect
-                    )
-                except ssl.SSLError as exc:
-                    raise TtsProbeError(f"TLS failed: {exc}", ErrorCode.BadAccess) from None
-            self.conn = Connection(Role.CLIENT, protocol=TTS_PROTOCOL, version=TTS_PROTOCOL_VERSION)
-            self.sock.sendall(
-                self.conn.send(Hello(TTS_PROTOCOL, TTS_PROTOCOL_VERSION, "decface-up"))
-            )
-            self.welcome = self._expect_welcome()
-        except BaseException:
-            self.sock.close()
-            raise
+    protocol = TTS_PROTOCOL
+    version = TTS_PROTOCOL_VERSION
+    what = "ttsd"
 
-    def _next(self) -> object:
-        while True:
-            ev = self.conn.next_event()
-            if ev is not NEED_DATA:
-                return ev
-            try:
-                data = self.sock.recv(65536)
-            except TimeoutError:
-                raise TtsProbeError(f"no answer within {self.timeout:g} s") from None
-            self.conn.receive_data(data)
+    @classmethod
+    def open(cls, port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBACK) -> TtsLink:
+        return cls.connect(
+            reach.connect,
+            port,
+            client_name="decface-up",
+            token=reach.token,
+            timeout=timeout,
+            tls=reach.tls,
+        )
 
-    def _expect_welcome(self) -> Welcome:
-        try:
-            ev = self._next()
-            if isinstance(ev, Challenge):  # without a token ttsd then says it refuses us
-                token = self.token
-                proof = None if token is None else token_proof(token, ev.nonce, TTS_PROTOCOL)
-                self.sock.sendall(self.conn.send(Auth(proof)))
-                ev = self._next()
-        except ProtocolError as exc:
-            raise TtsProbeError(exc.message, exc.code) from None
-        if isinstance(ev, ErrorReply):
-            raise TtsProbeError(ev.message, ev.code)
-        if not isinstance(ev, Welcome):
-            raise TtsProbeError("it closed the connection without a welcome")
-        return ev
-
-    def status(self) -> dict:
+    def status(self) -> dict[str, Any]:
         """ttsd's ``status`` (``subscribers``, ``audioserver``, ...)."""
-        self._ids += 1
-        rid = self._ids
-        self.sock.sendall(self.conn.send(Request(rid, "status", {})))
-        while True:
-            try:
-                ev = self._next()
-            except ProtocolError as exc:
-                raise TtsProbeError(exc.message, exc.code) from None
-            if isinstance(ev, Event):
-                continue
-            if isinstance(ev, Reply) and ev.id == rid:
-                return dict(ev.result)
-            if isinstance(ev, ErrorReply):
-                raise TtsProbeError(ev.message, ev.code)
-            raise TtsProbeError("ttsd closed the connection")
-
-    def close(self) -> None:
-        self.sock.close()
-
-    def __enter__(self) -> TtsLink:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class TtsProbeError(Exception):
-    def __init__(self, message: str, code: object = None) -> None:
-        super().__init__(message)
-        self.message = message
-        self.code = code
+        return self.request("status")
 
 
 def probe_tts(port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBACK) -> Probe:
@@ -225,17 +149,15 @@ def probe_tts(port: int, timeout: float = PROBE_TIMEOUT_S, reach: Reach = LOOPBA
         return Probe("other", why) if why else Probe("free")
     sock.close()
     try:
-        with TtsLink(port, timeout, reach) as link:
+        with TtsLink.open(port, timeout, reach) as link:
             return Probe("ours", welcome=link.welcome)
-    except TtsProbeError as exc:
+    except LinkError as exc:
         return Probe(
             "other",
             exc.message,
             refused=exc.code == ErrorCode.BadAccess,
             other_protocol=exc.code == ErrorCode.BadMatch,
         )
-    except OSError as exc:
-        return Probe("other", f"{exc.strerror or exc}")
 
 
 def port_plan(
@@ -352,15 +274,15 @@ def face_ready(
     """``ready()``: the face has subscribed to ttsd (one more subscriber than before it was
     started); and ``close()``.  Falls back to "started" if ttsd cannot say."""
     try:
-        link = TtsLink(tts_port, reach=reach)
+        link = TtsLink.open(tts_port, reach=reach)
         before = int(link.status().get("subscribers", 0))
-    except (OSError, TtsProbeError, ValueError, TypeError):
+    except (ServiceError, ValueError, TypeError):
         return (lambda: True), (lambda: None)
 
     def ready() -> bool:
         try:
             return int(link.status().get("subscribers", 0)) > before
-        except (OSError, TtsProbeError, ValueError, TypeError):
+        except (ServiceError, ValueError, TypeError):
             return True
 
     return ready, link.close
