@@ -2,7 +2,6 @@
 
 >>> from facesynth import articulation
 >>> from facesynth.face import FaceModel
-from facesynth.muscles import MUSCLES
 >>> from facesynth.render import Renderer
 >>> face = FaceModel.load()
 >>> r = Renderer(face, size=(512, 320), mode="texture")
@@ -23,7 +22,6 @@ from collections.abc import Iterable
 import numpy as np
 
 from facesynth.face import FaceModel
-from facesynth.muscles import MUSCLES
 from facesynth.render.overlay import LinearMuscle, draw_muscles
 from facesynth.render.texture import TextureRasterizer
 from facesynth.render.wireframe import WireframeRasterizer
@@ -109,11 +107,7 @@ class Renderer:
         if isinstance(self._impl, TextureRasterizer):
             frame = frame.copy()  # the rasterizer keeps its frame for the next call
         if self.overlay_muscles:
-            ms = (
-                list(muscles)
-                if muscles is not None
-                else list(getattr(self.model, "muscles", MUSCLES))
-            )
+            ms = list(muscles if muscles is not None else self.model.muscles)
             if ms:
                 draw_muscles(frame, ms, tuple(self.scale))
         return frame
