@@ -392,12 +392,12 @@ def carry_over(
     cx = 0.5 * (out[ou[0], 0] + out[ou[-1], 0])
     j = len(ou) // 2
     seam_ref = float(mouth["seam_y"][j])
-    seam = _seams(out, ou, iu, il, ol)[0]
+    seam = lip_seams(out, ou, iu, il, ol)[0]
     out[parts, 0] += cx - cx_ref
     out[parts, 1] += seam[j] - seam_ref
 
     doc["nodes"] = [[round(float(x), 3), round(float(y), 3)] for x, y in out]
-    seam, tu, tl = _seams(out, ou, iu, il, ol)
+    seam, tu, tl = lip_seams(out, ou, iu, il, ol)
     mouth["center_x"] = round(float(cx), 3)
     mouth["seam_y"] = [round(float(v), 2) for v in seam]
     mouth["upper_thickness"] = [round(float(v), 2) for v in tu]
@@ -436,11 +436,12 @@ def _snap(
         out[idx, 1] = _contour_y(frame, chain, out[idx, 0]) + offset
 
 
-def _seams(
+def lip_seams(
     nodes: np.ndarray, ou: np.ndarray, iu: np.ndarray, il: np.ndarray, ol: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The mouth model's seam (where the lips meet) and lip thicknesses per column, read off
-    the contours as ``scripts/build_face_mesh.py`` reads them off the reference."""
+    the rest contours (node indices per mouth column); ``scripts/build_face_mesh.py`` reads
+    the reference's with it too."""
     yu, yi, yl, yo = (nodes[c, 1] for c in (ou, iu, il, ol))
     seam = yi + 0.3 * (yl - yi)
     return seam, seam - yu, yo - yl + 0.25 * (yl - yi)

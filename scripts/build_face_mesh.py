@@ -38,6 +38,7 @@ from scipy.spatial import Delaunay
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from facesynth.fit import lip_seams  # noqa: E402
 from protocol.paper import PAPER_FRAME_SIZE  # noqa: E402
 
 DATA = ROOT / "facesynth" / "data"
@@ -613,15 +614,13 @@ def build_mesh() -> dict:
             uv.append(None)  # the photograph: where the nodes rest (facesynth.mesh._parse_uv)
 
     # mouth model columns and the parametric constants read off the rest contours
-    seam = []
-    thick_u, thick_l = [], []
-    for j in range(MOUTH_COLUMNS):
-        a_u, a_i, a_l, a_o = cols_ou[j], cols_iu[j], cols_il[j], cols_ol[j]
-        yu, yi, yl, yo = (nodes[a_u][1], nodes[a_i][1], nodes[a_l][1], nodes[a_o][1])
-        s = yi + 0.3 * (yl - yi)  # where the photo's lips would meet
-        seam.append(round(s, 2))
-        thick_u.append(round(s - yu, 2))
-        thick_l.append(round(yo - yl + 0.25 * (yl - yi), 2))
+    seam_y, upper, lower = lip_seams(
+        np.asarray(nodes, dtype=np.float64),
+        *(np.asarray(c, dtype=np.int64) for c in (cols_ou, cols_iu, cols_il, cols_ol)),
+    )
+    seam = [round(float(v), 2) for v in seam_y]
+    thick_u = [round(float(v), 2) for v in upper]
+    thick_l = [round(float(v), 2) for v in lower]
 
     return {
         "format": "decface-mesh/1",
