@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from protocol.errors import ProtocolError
-from protocol.schema import INT64_MAX, Field, check_value
-from protocol.tts_ops import MAX_PHONEMES, PHONEME_ALIASES, PHONEME_ENTRY, PHONEME_SYMBOLS
+from protocol.schema import INT64_MAX, check_value
+from protocol.tts_ops import MAX_PHONEMES, PHONEME_ALIASES, PHONEME_SYMBOLS, phonemes_field
 
 
 class PhoneError(ValueError):
@@ -109,9 +109,8 @@ def check_phones(phones: Sequence[Phone], *, not_before: int = 0, where: str = "
         previous_end = p.end
 
 
-#: A list of entries as the validator checks it: the shape and limit of every event's
-#: ``phonemes`` field (:mod:`protocol.tts_ops`).
-_ENTRIES = Field("phonemes", "list", item="map", shape=PHONEME_ENTRY, max_len=MAX_PHONEMES)
+#: A list of entries as the validator checks it: every event's ``phonemes`` field.
+_ENTRIES = phonemes_field()
 
 
 def parse_phones(items: Any, *, not_before: int = 0, where: str = "phonemes") -> list[Phone]:

@@ -244,7 +244,10 @@ PHONEME_ENTRY = MapSpec(
 )
 
 
-def _phonemes(doc: str) -> Field:
+def phonemes_field(doc: str = "") -> Field:
+    """The ``phonemes`` field of every event that carries phones: a list of at most
+    :data:`MAX_PHONEMES` :data:`PHONEME_ENTRY` maps (:func:`protocol.phones.parse_phones`
+    checks a list against this same field)."""
     return Field("phonemes", "list", item="map", shape=PHONEME_ENTRY, max_len=MAX_PHONEMES, doc=doc)
 
 
@@ -481,7 +484,7 @@ _UTT = (
     Field("rate", "int", unit="Hz", doc="sample rate (device frames per second)"),
     Field("voice", "str", doc="voice"),
     Field("wpm", "float", unit="words/min", doc="speaking rate"),
-    _phonemes("the first sentence's phones (or all of them)"),
+    phonemes_field("the first sentence's phones (or all of them)"),
     Field(
         "complete",
         "bool",
@@ -503,7 +506,7 @@ EVENTS_TTS: dict[str, EventSpec] = {
             "More phonemes of utterance id (the next sentences).",
             (
                 _ID,
-                _phonemes("the next sentences' phones, after those already sent"),
+                phonemes_field("the next sentences' phones, after those already sent"),
                 Field("complete", "bool", doc="true when no more will follow"),
             ),
         ),
@@ -521,7 +524,9 @@ EVENTS_TTS: dict[str, EventSpec] = {
             "synthesize: the phonemes of the next sentence.",
             (
                 Field("request", "int", unit="id", doc="the synthesize request's id"),
-                _phonemes("the sentence's phones, start samples from the first sample of the text"),
+                phonemes_field(
+                    "the sentence's phones, start samples from the first sample of the text"
+                ),
                 Field("sample_rate", "int", unit="Hz", doc="rate of the samples"),
             ),
         ),
