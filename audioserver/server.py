@@ -131,7 +131,7 @@ def _bad(code: ErrorCode, message: str) -> ProtocolError:
     return ProtocolError(code, message)
 
 
-class AudioServer(Service):
+class AudioServer(Service[ClientSession]):
     """A running server: its devices, its clients, its counters.  Made by :func:`serve`."""
 
     protocol = AUDIO_PROTOCOL
@@ -205,8 +205,6 @@ class AudioServer(Service):
             **details,
         }
         for session in list(self.sessions.values()):
-            if not isinstance(session, ClientSession):  # always one: our session_class
-                continue
             if name not in session.subscriptions or not session.open:
                 continue
             if session.events_dropped:
@@ -230,10 +228,8 @@ class AudioServer(Service):
             devices=[dev.info() for dev in self.devices],
         )
 
-    def session_closed(self, session: Session) -> None:
+    def session_closed(self, session: ClientSession) -> None:
         # A client's contexts and queued audio go with it (per-client limits stay honest).
-        if not isinstance(session, ClientSession):  # always one: our session_class
-            return
         for ctx in [*session.contexts.values(), *session.defaults.values()]:
             ctx.device.forget(ctx.id)
 

@@ -11,11 +11,13 @@ not read before the answer is out, so a request that waits holds back only its o
 each in a task of its own (``ordered = False``, at most ``max_outstanding`` per client).  Any
 framing or handshake failure is fatal: ``err(id=nil)`` then close.  Stats count what happened.
 
-A subclass sets ``protocol``, ``version``, ``ops`` and ``what`` (how messages name it), writes
-its ops, and may override :meth:`Service.welcome`, :meth:`Service.session_opened`,
-:meth:`Service.session_closed` and :meth:`Service.op_error` (its own exceptions → protocol
-errors).  It runs with ``await self.listen()`` then ``await nursery.start(self.accept,
-listeners)``; cancelling that ends every session and closes the listeners.
+A subclass of ``Service[S]`` sets ``protocol``, ``version``, ``ops``, ``what`` (how messages name
+it) and ``session_class = S`` (:class:`~service.session.Session`, or a subclass of it holding
+per-client state: every session and hook then has that type), writes its ops, and may override
+:meth:`Service.welcome`, :meth:`Service.session_opened`, :meth:`Service.session_closed` and
+:meth:`Service.op_error` (its own exceptions → protocol errors).  It runs with ``await
+self.listen()`` then ``await nursery.start(self.accept, listeners)``; cancelling that ends every
+session and closes the listeners.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import socket
 import ssl
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import trio
 
@@ -146,7 +148,11 @@ def _tune(sock: trio.socket.SocketType) -> None:
         pass
 
 
-class Service:
+#: The session class of a service (:attr:`Service.session_class`).
+S = TypeVar("S", bound=Session)
+
+
+class Service(Generic[S]):
     """A running service: its sessions, budget and counters (see the module docstring)."""
 
     protocol: str = ""
@@ -155,7 +161,7 @@ class Service:
     #: how messages name this service ("the audio server", "ttsd")
     what: str = "the server"
     ordered: bool = True
-    session_class: type[Session] = Session
+    session_class: type[S]
 
     def __init__(self, config: ServiceConfig, log: logging.Logger | None = None) -> None:
         self.config = config
@@ -172,7 +178,7 @@ class Service:
         self.tls: ssl.SSLContext | None = None
         if config.tls_cert:
             self.tls = server_context(config.tls_cert, config.tls_key)
-        self.sessions: dict[int, Session] = {}
+        self.sessions: dict[int, S] = {}
         self.port: int = 0
         self.stats: dict[str, int] = {
             "connections": 0,
@@ -190,14 +196,14 @@ class Service:
         self.handlers = {name: getattr(self, f"_op_{name}") for name in self.ops}
 
     # -- what a subclass may change ------------------------------------------------------------
-    def welcome(self, session: Session) -> Welcome:
+    def welcome(self, session: S) -> Welcome:
         """The welcome a client gets once admitted."""
         return Welcome(self.protocol, self.version, self.config.server_name, {}, [])
 
-    def session_opened(self, session: Session) -> None:
+    def session_opened(self, session: S) -> None:
         """A client finished its handshake (it is in :attr:`sessions` now)."""
 
-    def session_closed(self, session: Session) -> None:
+    def session_closed(self, session: S) -> None:
         """A client that finished its handshake is gone (its resources go with it)."""
 
     def op_error(self, exc: Exception) -> ProtocolError | None:
@@ -322,7 +328,7 @@ class Service:
                         await trio.aclose_forcefully(transport)
                 sock.close()
 
-    async def _handshake(self, session: Session, slot: Slot) -> bool:
+    async def _handshake(self, session: S, slot: Slot) -> bool:
         """Hello, the challenge when one is due, access and budget checks, welcome; within
         ``handshake_timeout_s``.  False (the peer told why, when it can be) if it failed."""
         timeout = self.config.handshake_timeout_s
@@ -353,7 +359,7 @@ class Service:
             )
         return False  # no hello in time: close without a word (the peer never spoke)
 
-    async def _greet(self, session: Session, slot: Slot) -> bool:
+    async def _greet(self, session: S, slot: Slot) -> bool:
         hello = await session.next_event()
         if not isinstance(hello, Hello):
             return False  # EOF before the hello

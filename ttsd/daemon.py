@@ -177,7 +177,7 @@ def _next(it: Iterator[Any], nice: int = 0) -> Any:
         raise Rejected("BadValue", str(exc)) from None
 
 
-class TtsDaemon(OtherSpeech, Service):
+class TtsDaemon(OtherSpeech, Service[Peer]):
     """The daemon's state; :meth:`serve` runs it."""
 
     protocol = TTS_PROTOCOL
@@ -214,8 +214,7 @@ class TtsDaemon(OtherSpeech, Service):
     @property
     def peers(self) -> list[Peer]:
         """The connected clients."""
-        # every session is a Peer (session_class): the check only tells the type checker so
-        return [p for p in self.sessions.values() if isinstance(p, Peer)]
+        return list(self.sessions.values())
 
     @property
     def _client(self) -> AudioClient:

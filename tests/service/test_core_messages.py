@@ -16,6 +16,7 @@ from audioserver.client import AudioClient
 from protocol.errors import ErrorCode
 from service.errors import ConnectionLost, LinkError, ListenError, Refused, Unreachable
 from service.server import Service, ServiceConfig
+from service.session import Session
 from tests.processes import ROOT, free_ports
 from tests.service.service_rig import daemons
 from ttsd.cli_daemon import read_stdin_text
@@ -167,10 +168,11 @@ def test_tts_results_are_typed_and_checked():
     from protocol.tts_ops import OPS_TTS, TTS_PROTOCOL, TTS_PROTOCOL_VERSION
     from ttsd.client import SpeakResult, Status
 
-    class JunkTts(Service):
+    class JunkTts(Service[Session]):
         """A ttsd whose status answers a field of the wrong type."""
 
         protocol, version, what = TTS_PROTOCOL, TTS_PROTOCOL_VERSION, "junk"
+        session_class = Session
         ops = {"status": OPS_TTS["status"]}
 
         async def _op_status(self, session, rid, args):
