@@ -77,7 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="HZ",
         type=int,
         dest="sample_rate",
-        action=_DeprecatedAlias,
+        action=_OldRateFlag,
         help="deprecated spelling of --sample-rate",
     )
     p.add_argument("--channels", type=int, default=1, help="device channels (default 1)")
@@ -85,9 +85,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="store_true", help="log connections and errors")
 
 
-class _DeprecatedAlias(argparse.Action):
-    """An old spelling of an option: it still sets the option's value, and says on stderr that
-    it is deprecated and what to write instead (the option's first long flag)."""
+class _OldRateFlag(argparse.Action):
+    """``--rate HZ``, the old spelling of ``--sample-rate``: it still sets the sample rate, and
+    says on stderr that it is deprecated and what to write instead."""
 
     def __call__(
         self,
@@ -96,13 +96,9 @@ class _DeprecatedAlias(argparse.Action):
         values: object,
         option_string: str | None = None,
     ) -> None:
-        new = next(
-            (a.option_strings[0] for a in parser._actions if a.dest == self.dest and a is not self),
-            self.dest,
-        )
         print(
             f"{parser.prog}: warning: {option_string} is deprecated (it is words per minute "
-            f"everywhere else); use {new}",
+            "everywhere else); use --sample-rate",
             file=sys.stderr,
         )
         setattr(namespace, self.dest, values)
