@@ -178,11 +178,6 @@ def check_program(argv: list[str], spec: str = "") -> str:
     return found
 
 
-def available_presets() -> list[str]:
-    """The presets whose program is installed here."""
-    return [name for name, t in PRESETS.items() if shutil.which(shlex.split(t)[0])]
-
-
 @dataclass(slots=True)
 class _Run:
     returncode: int | None
@@ -293,7 +288,7 @@ class CommandEngine:
             raise ValueError(f"engine time limit {timeout_s!r} s is outside (0, 3600]")
         self.spec = spec.strip()
         self.argv = parse_template(spec)
-        self.program = check_program(self.argv, self.spec)
+        check_program(self.argv, self.spec)  # a missing program fails here, at once
         self.name = self.spec if self.spec in PRESETS else Path(self.argv[0]).name
         self.timeout_s = float(timeout_s)
         self.max_bytes = int(max_bytes)
@@ -510,7 +505,6 @@ __all__ = [
     "FLITE_NATIVE_WPM",
     "PRESETS",
     "PRESET_RATE_RANGES",
-    "available_presets",
     "engine_input",
     "expand",
     "ignored_warning",
