@@ -24,9 +24,6 @@ from protocol.phones import Phone
 from ttsd.align import align, resample
 from ttsd.phonemes import SILENCE
 
-#: Audio items of :func:`speech_items` hold at most this long a run of samples (ms), as
-#: :func:`ttsd.api.stream`'s do.
-CHUNK_MS: Final[float] = 50.0
 #: Bytes of one lin16 sample.
 LIN16_BYTES: Final[int] = 2
 
@@ -91,8 +88,8 @@ def speech_items(
     warnings: list[str] | None = None,
 ) -> Iterator[Any]:
     """One :class:`ttsd.api.PhonesChunk` (all the phones), then :class:`ttsd.api.AudioChunk`
-    runs of at most :data:`CHUNK_MS` — the items :func:`ttsd.api.stream` yields."""
-    from ttsd.api import AudioChunk, PhonesChunk  # a real cycle: ttsd.api imports ttsd.engines
+    runs of at most :data:`ttsd.api.CHUNK_MS` — the items :func:`ttsd.api.stream` yields."""
+    from ttsd.api import CHUNK_MS, AudioChunk, PhonesChunk  # a cycle: api imports ttsd.engines
 
     yield PhonesChunk(0, list(phones), rate, text, list(warnings or ()))
     step = max(1, round(CHUNK_MS * rate / 1000))
