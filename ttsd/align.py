@@ -422,12 +422,13 @@ def transcript_words(text: str) -> list[_Word]:
     return words
 
 
+def _is_filler(word: str) -> bool:
+    """A silence or noise of the decoder (``<sil>``, ``[NOISE]``, ...), not a word."""
+    return word in FILLER_WORDS or word.startswith("[")
+
+
 def _plain_words(hypothesis: str) -> list[_Word]:
-    return [
-        _Word(w, w, (), ())
-        for w in hypothesis.split()
-        if w not in FILLER_WORDS and not w.startswith("[")
-    ]
+    return [_Word(w, w, (), ()) for w in hypothesis.split() if not _is_filler(w)]
 
 
 # --- the decoder ---------------------------------------------------------------------------
@@ -581,10 +582,6 @@ def _phone_pass(decoder: Any, audio16: np.ndarray, offset: int) -> tuple[list[_E
     return entries, float(sum(p.score for p in alignment.phones()))
 
 
-def _is_filler(word: str) -> bool:
-    return word in FILLER_WORDS or word.startswith("[")
-
-
 def _chunk_cuts(segs: list[tuple[str, int, int]], n_frames: int) -> list[int]:
     """Frames at which to cut the phone pass into pieces of about :data:`CHUNK_S` (its memory
     grows with the square of the length): in the middle of a pause, or at a word boundary
@@ -641,7 +638,7 @@ def _segments(entries: list[_Entry], words: list[_Word], names: list[str]) -> li
     for entry in entries:
         name = re.sub(r"\(\d+\)$", "", entry.name)
         phones = entry.children
-        if name in FILLER_WORDS or name.startswith("[") or not phones:
+        if _is_filler(name) or not phones:
             segs.append(_Segment(SILENCE, 0, -1, entry.start))
             continue
         index = order[k] if k < len(order) else -1
