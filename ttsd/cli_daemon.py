@@ -201,16 +201,14 @@ def config_from_args(args: argparse.Namespace) -> DaemonConfig:
         raise ValueError(
             f"--max-text must be within 1..{MAX_TEXT_CHARS} characters, got {args.max_text}"
         )
-    prepare_timeout = getattr(args, "prepare_timeout", 60.0)
-    if not 0 < prepare_timeout <= 3600:
+    if not 0 < args.prepare_timeout <= 3600:
         raise ValueError("--prepare-timeout must be within (0, 3600] s")
-    engine = getattr(args, "engine", None)
-    if engine is not None:
+    if args.engine is not None:
         # only with --engine: the aligner loads numpy and the front end (see TYPE_CHECKING)
         from ttsd.align import AlignError, check_available
         from ttsd.engines import CommandEngine
 
-        CommandEngine(engine, timeout_s=args.engine_timeout)  # a bad one fails here, at once
+        CommandEngine(args.engine, timeout_s=args.engine_timeout)  # a bad one fails here, at once
         try:
             check_available()
         except AlignError as exc:
@@ -229,9 +227,9 @@ def config_from_args(args: argparse.Namespace) -> DaemonConfig:
         max_queue=args.max_queue or MAX_QUEUE,
         default_voice=args.voice,
         audio_tls=client_tls(args.audio_tls, args.audio_tls_ca),
-        engine=engine,
-        engine_timeout_s=getattr(args, "engine_timeout", 30.0),
-        prepare_timeout_s=prepare_timeout,
+        engine=args.engine,
+        engine_timeout_s=args.engine_timeout,
+        prepare_timeout_s=args.prepare_timeout,
         **options,
     )
 

@@ -79,7 +79,7 @@ class OtherSpeech:
     def _init_other_speech(self) -> None:
         """The engine named by ``config.engine`` (checked now: a bad template or a missing
         program stops the daemon at start, not at the first request)."""
-        spec = getattr(self.config, "engine", None)
+        spec = self.config.engine
         self.engine = CommandEngine(spec, timeout_s=self.config.engine_timeout_s) if spec else None
         self._prepare_limit = trio.CapacityLimiter(1)
 
