@@ -53,7 +53,7 @@ from protocol.phones import Phone
 from protocol.tts_ops import DEFAULT_RATE_WPM
 from ttsd import inline
 from ttsd.align import AlignError, read_wav
-from ttsd.frontend import _inline_rate
+from ttsd.frontend import clamp_inline
 from ttsd.recorded import Prepared, scale_phones, to_device_rate
 from ttsd.recorded import prepare as align_recording
 
@@ -418,7 +418,7 @@ def engine_input(text: str, warnings: list[str]) -> EngineInput:
             if spoken:
                 ignored.add("rate")
             else:
-                rate = _inline_rate(seg.value, warnings)
+                rate = clamp_inline("rate", seg.value, warnings)
         elif seg.name in ("comma", "period"):
             ignored.add("pauses")
         else:

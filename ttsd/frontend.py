@@ -110,27 +110,24 @@ def _voice(name: str) -> Voice:
         raise TextError(str(exc.args[0])) from None
 
 
-def _inline_rate(rate: float, warnings: list[str]) -> float:
-    """The rate of an inline ``[:rate N]``: part of what was written, so, as DECtalk does, one
-    outside RATE_WPM_MIN..RATE_WPM_MAX is clamped into it with a warning (an argument or a
-    request field outside it is refused: :func:`protocol.tts_ops.check_rate_wpm`)."""
-    if RATE_WPM_MIN <= rate <= RATE_WPM_MAX:
-        return float(rate)
-    clamped = min(max(rate, RATE_WPM_MIN), RATE_WPM_MAX)
-    warnings.append(
-        f"[:rate {rate:g}] is outside {RATE_WPM_MIN:g}..{RATE_WPM_MAX:g} words "
-        f"per minute; using {clamped:g}"
-    )
-    return float(clamped)
+#: The range each inline numeric command's value is clamped into, and its unit.
+INLINE_RANGES: Final[dict[str, tuple[float, float, str]]] = {
+    "rate": (RATE_WPM_MIN, RATE_WPM_MAX, "words per minute"),
+    "comma": (0.0, PAUSE_MS_MAX, "ms"),
+    "period": (0.0, PAUSE_MS_MAX, "ms"),
+}
 
 
-def _inline_pause(name: str, ms: float, warnings: list[str]) -> float:
-    """The pause of an inline ``[:comma N]`` / ``[:period N]``, clamped into 0..PAUSE_MS_MAX
-    with a warning, as :func:`_inline_rate` clamps a rate."""
-    if 0.0 <= ms <= PAUSE_MS_MAX:
-        return float(ms)
-    clamped = min(max(ms, 0.0), PAUSE_MS_MAX)
-    warnings.append(f"[:{name} {ms:g}] is outside 0..{PAUSE_MS_MAX:g} ms; using {clamped:g}")
+def clamp_inline(name: str, value: float, warnings: list[str]) -> float:
+    """The value of an inline ``[:rate N]``, ``[:comma N]`` or ``[:period N]``: part of what
+    was written, so, as DECtalk does, one outside :data:`INLINE_RANGES` is clamped into it with
+    a warning (an argument or a request field outside it is refused:
+    :func:`protocol.tts_ops.check_rate_wpm`, :func:`protocol.tts_ops.check_pause_ms`)."""
+    low, high, unit = INLINE_RANGES[name]
+    if low <= value <= high:
+        return float(value)
+    clamped = min(max(value, low), high)
+    warnings.append(f"[:{name} {value:g}] is outside {low:g}..{high:g} {unit}; using {clamped:g}")
     return float(clamped)
 
 
@@ -156,11 +153,11 @@ def normalize_text(utt: Utterance) -> Utterance:
                 voice_set_late = voice_set_late or bool(tokens)
                 voice = str(value)
             elif seg.name == "rate" and isinstance(value, float):
-                settings = replace(settings, rate_wpm=_inline_rate(value, warnings))
+                settings = replace(settings, rate_wpm=clamp_inline("rate", value, warnings))
             elif seg.name == "comma" and isinstance(value, float):
-                settings = replace(settings, comma_ms=_inline_pause("comma", value, warnings))
+                settings = replace(settings, comma_ms=clamp_inline("comma", value, warnings))
             elif seg.name == "period" and isinstance(value, float):
-                settings = replace(settings, period_ms=_inline_pause("period", value, warnings))
+                settings = replace(settings, period_ms=clamp_inline("period", value, warnings))
             elif seg.name == "emphasis":
                 settings = replace(settings, emphasis=True)
             continue
