@@ -6,7 +6,8 @@ import argparse
 import logging
 import signal
 import sys
-from typing import TYPE_CHECKING, BinaryIO
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 from audioserver.address import parse_server
 from protocol.tts_ops import MAX_TEXT_CHARS, RATE_WPM_MAX, RATE_WPM_MIN, TTS_DEFAULT_PORT
@@ -341,13 +342,18 @@ def run_say(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"decface say: {exc}", file=sys.stderr)
         return 2
+    _print_spoken(res)
+    for w in res.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    return 0
+
+
+def _print_spoken(res: Mapping[str, Any]) -> None:
+    """The line ``decface say`` prints for a spoken utterance (text or recording)."""
     print(
         f"utterance {res['id']} t0 {res['t0']} frames {res['frames']} rate {res['rate']}"
         + (" stopped" if res.get("stopped") else "")
     )
-    for w in res.get("warnings", []):
-        print(f"warning: {w}", file=sys.stderr)
-    return 0
 
 
 def _say_audio(args: argparse.Namespace, token: str | None, tls: ClientTls | None) -> int:
@@ -361,10 +367,7 @@ def _say_audio(args: argparse.Namespace, token: str | None, tls: ClientTls | Non
     res = client.speak_audio(
         args.audio, args.ttsd, token=token, tls=tls, text=text, force=args.force
     )
-    print(
-        f"utterance {res['id']} t0 {res['t0']} frames {res['frames']} rate {res['rate']}"
-        + (" stopped" if res.get("stopped") else "")
-    )
+    _print_spoken(res)
     if res.recognized:
         print(
             f"decface say: no transcript given: the timing rests on a speech recognition, "
