@@ -6,7 +6,8 @@ import argparse
 import logging
 import signal
 import sys
-from typing import TYPE_CHECKING, BinaryIO
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 from audioserver.address import parse_server
 from protocol.tts_ops import MAX_TEXT_CHARS, RATE_WPM_MAX, RATE_WPM_MIN, TTS_DEFAULT_PORT
@@ -201,16 +202,14 @@ def config_from_args(args: argparse.Namespace) -> DaemonConfig:
         raise ValueError(
             f"--max-text must be within 1..{MAX_TEXT_CHARS} characters, got {args.max_text}"
         )
-    prepare_timeout = getattr(args, "prepare_timeout", 60.0)
-    if not 0 < prepare_timeout <= 3600:
+    if not 0 < args.prepare_timeout <= 3600:
         raise ValueError("--prepare-timeout must be within (0, 3600] s")
-    engine = getattr(args, "engine", None)
-    if engine is not None:
+    if args.engine is not None:
         # only with --engine: the aligner loads numpy and the front end (see TYPE_CHECKING)
         from ttsd.align import AlignError, check_available
         from ttsd.engines import CommandEngine
 
-        CommandEngine(engine, timeout_s=args.engine_timeout)  # a bad one fails here, at once
+        CommandEngine(args.engine, timeout_s=args.engine_timeout)  # a bad one fails here, at once
         try:
             check_available()
         except AlignError as exc:
@@ -229,9 +228,9 @@ def config_from_args(args: argparse.Namespace) -> DaemonConfig:
         max_queue=args.max_queue or MAX_QUEUE,
         default_voice=args.voice,
         audio_tls=client_tls(args.audio_tls, args.audio_tls_ca),
-        engine=engine,
-        engine_timeout_s=getattr(args, "engine_timeout", 30.0),
-        prepare_timeout_s=prepare_timeout,
+        engine=args.engine,
+        engine_timeout_s=args.engine_timeout,
+        prepare_timeout_s=args.prepare_timeout,
         **options,
     )
 
@@ -343,13 +342,18 @@ def run_say(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"decface say: {exc}", file=sys.stderr)
         return 2
+    _print_spoken(res)
+    for w in res.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    return 0
+
+
+def _print_spoken(res: Mapping[str, Any]) -> None:
+    """The line ``decface say`` prints for a spoken utterance (text or recording)."""
     print(
         f"utterance {res['id']} t0 {res['t0']} frames {res['frames']} rate {res['rate']}"
         + (" stopped" if res.get("stopped") else "")
     )
-    for w in res.get("warnings", []):
-        print(f"warning: {w}", file=sys.stderr)
-    return 0
 
 
 def _say_audio(args: argparse.Namespace, token: str | None, tls: ClientTls | None) -> int:
@@ -363,10 +367,7 @@ def _say_audio(args: argparse.Namespace, token: str | None, tls: ClientTls | Non
     res = client.speak_audio(
         args.audio, args.ttsd, token=token, tls=tls, text=text, force=args.force
     )
-    print(
-        f"utterance {res['id']} t0 {res['t0']} frames {res['frames']} rate {res['rate']}"
-        + (" stopped" if res.get("stopped") else "")
-    )
+    _print_spoken(res)
     if res.recognized:
         print(
             f"decface say: no transcript given: the timing rests on a speech recognition, "

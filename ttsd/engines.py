@@ -53,7 +53,7 @@ from protocol.phones import Phone
 from protocol.tts_ops import DEFAULT_RATE_WPM
 from ttsd import inline
 from ttsd.align import AlignError, read_wav
-from ttsd.frontend import _inline_rate
+from ttsd.frontend import clamp_inline
 from ttsd.recorded import Prepared, scale_phones, to_device_rate
 from ttsd.recorded import prepare as align_recording
 
@@ -178,11 +178,6 @@ def check_program(argv: list[str], spec: str = "") -> str:
     return found
 
 
-def available_presets() -> list[str]:
-    """The presets whose program is installed here."""
-    return [name for name, t in PRESETS.items() if shutil.which(shlex.split(t)[0])]
-
-
 @dataclass(slots=True)
 class _Run:
     returncode: int | None
@@ -293,7 +288,7 @@ class CommandEngine:
             raise ValueError(f"engine time limit {timeout_s!r} s is outside (0, 3600]")
         self.spec = spec.strip()
         self.argv = parse_template(spec)
-        self.program = check_program(self.argv, self.spec)
+        check_program(self.argv, self.spec)  # a missing program fails here, at once
         self.name = self.spec if self.spec in PRESETS else Path(self.argv[0]).name
         self.timeout_s = float(timeout_s)
         self.max_bytes = int(max_bytes)
@@ -423,7 +418,7 @@ def engine_input(text: str, warnings: list[str]) -> EngineInput:
             if spoken:
                 ignored.add("rate")
             else:
-                rate = _inline_rate(seg.value, warnings)
+                rate = clamp_inline("rate", seg.value, warnings)
         elif seg.name in ("comma", "period"):
             ignored.add("pauses")
         else:
@@ -510,7 +505,6 @@ __all__ = [
     "FLITE_NATIVE_WPM",
     "PRESETS",
     "PRESET_RATE_RANGES",
-    "available_presets",
     "engine_input",
     "expand",
     "ignored_warning",
