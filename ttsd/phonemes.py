@@ -10,12 +10,13 @@ from __future__ import annotations
 from typing import Final
 
 from protocol.paper import PAPER_TABLE3
+from protocol.tts_ops import PHONEME_SYMBOLS
 
 #: Table 3 in order: (symbol, example word, viseme number), from :mod:`protocol.paper`.
 TABLE3: Final[tuple[tuple[str, str, int], ...]] = PAPER_TABLE3
 
-#: The 55 distinct symbols, in Table 3 order.
-PHONEMES: Final[tuple[str, ...]] = tuple(dict.fromkeys(sym for sym, _, _ in TABLE3))
+#: The 55 distinct symbols, in Table 3 order (the wire's phoneme enum: one derivation).
+PHONEMES: Final[tuple[str, ...]] = PHONEME_SYMBOLS
 
 #: Symbol -> viseme number in Table 3 (D -> 48).
 VISEME_NUMBER: Final[dict[str, int]] = {sym: num for sym, _, num in TABLE3}
