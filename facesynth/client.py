@@ -24,7 +24,8 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,8 +40,11 @@ from facesynth.painter import FacePainter
 from facesynth.sync import FramePacer, Timeline
 from facesynth.tts_link import TtsLink, speak_stdin
 from protocol.errors import ErrorCode
+from service.errors import ConnectionLost
 from service.groups import collapse_single
-from service.retry import Backoff, connect_with_retry
+from service.reconnect import LinkChange, LinkState, stay_connected
+from service.retry import connect_with_retry
+from ttsd.client import TtsClient
 
 log = logging.getLogger("face")
 
@@ -96,36 +100,60 @@ async def connect_audio(config: FaceConfig) -> AudioClient:
     )
 
 
-async def reconnect_audio(
-    config: FaceConfig, rate: int, say: Callable[[str], None]
-) -> tuple[AudioClient, TimeReading]:
-    """Reach the audio server again, however long it takes (capped backoff); the connection
-    and its first reading.  A server back at another sample rate cannot be followed by this
-    face's painter: that is an error the user must see."""
-    backoff = Backoff()
-    while True:
-        try:
-            audio = await AudioClient.connect(
-                *config.server, client_name="decface-face", token=config.token, tls=config.tls
-            )
-        except AudioConnectionError as exc:
-            if exc.code is not None:  # refused (access), not unreachable: say it, keep trying
-                say(f"the audio server refused the face: {exc}")
-            await backoff.wait()
-            continue
-        try:
-            reading = await audio.get_time(device=config.device)
-        except AudioServerError:
+async def _reach_audio(config: FaceConfig, rate: int) -> tuple[AudioClient, TimeReading]:
+    """One attempt at the audio server: the connection and its first reading.  A reading
+    refused (the device reopening) fails the attempt as a lost connection would; a server back
+    at another sample rate cannot be followed by this face's painter: that is an error the user
+    must see (``BadMatch``)."""
+    audio = await AudioClient.connect(
+        *config.server, client_name="decface-face", token=config.token, tls=config.tls
+    )
+    try:
+        reading = await audio.get_time(device=config.device)
+    except AudioServerError as exc:
+        await audio.aclose()
+        if isinstance(exc, AudioConnectionError):
+            raise
+        raise ConnectionLost(None, str(exc)) from exc
+    if reading.rate != rate:
+        await audio.aclose()
+        raise AudioServerError(
+            ErrorCode.BadMatch,
+            f"the audio server came back at {reading.rate} Hz; this face runs at {rate} Hz",
+        )
+    return audio, reading
+
+
+@asynccontextmanager
+async def audio_link(
+    config: FaceConfig, rate: int, made: tuple[AudioClient, TimeReading] | None = None
+) -> AsyncIterator[tuple[AudioClient, TimeReading]]:
+    """A connection to the audio server at ``rate`` Hz and its first reading (``made``: one
+    already made), closed on leaving: what :func:`service.reconnect.stay_connected` connects
+    for the face and the web gateway."""
+    audio, reading = made if made is not None else await _reach_audio(config, rate)
+    try:
+        yield audio, reading
+    finally:
+        with trio.CancelScope(shield=True):
             await audio.aclose()
-            await backoff.wait()
-            continue
-        if reading.rate != rate:
-            await audio.aclose()
-            raise AudioServerError(
-                ErrorCode.BadMatch,
-                f"the audio server came back at {reading.rate} Hz; this face runs at {rate} Hz",
-            )
-        return audio, reading
+
+
+def audio_changes(config: FaceConfig, say: Callable[[str], None]) -> Callable[[LinkChange], None]:
+    """The status lines of the face's audio server link (for ``stay_connected``): a loss, a
+    refusal (access: said at every attempt, tried again), a reconnection."""
+    where = f"{config.server[0]}:{config.server[1]}"
+
+    def changed(change: LinkChange) -> None:
+        exc = change.error
+        if change.state is LinkState.LOST:
+            say(f"lost the audio server at {where} ({exc}); reconnecting")
+        elif change.state is LinkState.RECONNECTED:
+            say(f"reconnected to the audio server at {where}; its clock starts afresh")
+        elif change.state is LinkState.FAILED and getattr(exc, "code", None) is not None:
+            say(f"the audio server refused the face: {exc}")
+
+    return changed
 
 
 async def _wait_until(audio: AudioClient, device: int, due: int, rate: int) -> tuple[int, int]:
@@ -333,6 +361,7 @@ async def run_face(
     *,
     painter_factory: Callable[..., FacePainter] | None = None,
     notify: Callable[[str], None] | None = None,
+    on_tts_connect: Callable[[TtsClient], Awaitable[None]] | None = None,
     task_status: Any = trio.TASK_STATUS_IGNORED,
 ) -> FaceStats:
     """Run the face until cancelled, ``duration_s`` has passed, or piped text is all spoken.
@@ -344,7 +373,8 @@ async def run_face(
     ``painter_factory`` (default :class:`FacePainter`) builds the painter from FacePainter's
     keyword arguments; the Tk window passes a subclass that follows its controls per frame.
     ``notify`` gets a status line for each audio device event the face reports (default: printed
-    to standard error)."""
+    to standard error); ``on_tts_connect(client)`` runs on each connection of the face's ttsd
+    link (the Tk window lists the voices through it)."""
     flog = FrameLog(config.frame_log) if config.frame_log else None
     say = notify or _print_status
     audio = await connect_audio(config)
@@ -372,70 +402,80 @@ async def run_face(
         with collapse_single():
             async with trio.open_nursery() as nursery:
                 link = loop.link = TtsLink(
-                    config, loop.timeline, sound_end=loop.sound_end, notify=say
+                    config,
+                    loop.timeline,
+                    sound_end=loop.sound_end,
+                    notify=say,
+                    on_connect=on_tts_connect,
                 )
                 await nursery.start(link.run)
                 if config.speak_stdin:
                     nursery.start_soon(speak_stdin, link, stdin_done)
-                watch = trio.CancelScope()
-
-                async def watch_audio(conn: AudioClient, scope: trio.CancelScope) -> None:
-                    with scope:
-                        await _watch_audio(conn, config.device, rate, say)
-
-                nursery.start_soon(watch_audio, audio, watch)
                 started = False
-                unavailable: str | None = None
-                while True:
-                    try:
-                        now = await loop.frame()
-                    except AudioConnectionError as exc:
-                        # the audio server went away: keep the last face up, follow it back
-                        say(
-                            f"lost the audio server at {config.server[0]}:{config.server[1]} "
-                            f"({exc}); reconnecting"
-                        )
-                        watch.cancel()
-                        with trio.CancelScope(shield=True):
-                            await audio.aclose()
-                        audio, reading = await reconnect_audio(config, rate, say)
+
+                async def frames(conn: tuple[AudioClient, TimeReading]) -> None:
+                    """The frame loop over one audio server connection (a new one: its clock
+                    starts afresh, the loop follows it)."""
+                    nonlocal end_at, started
+                    audio, reading = conn
+                    if audio is not loop.audio:
+                        assert loop.reading is not None
                         if end_at is not None:
                             end_at = reading.time + max(0, end_at - loop.reading.time)
                         loop.rebase(audio, reading)
-                        watch = trio.CancelScope()
-                        nursery.start_soon(watch_audio, audio, watch)
-                        say(
-                            f"reconnected to the audio server at {config.server[0]}:"
-                            f"{config.server[1]}; its clock starts afresh"
-                        )
-                        continue
-                    except AudioServerError as exc:
-                        if exc.code != ErrorCode.BadDevice:
-                            raise
-                        # the device is lost (the server is reopening it): keep the last face
-                        # up, say so once, and ask again
-                        if unavailable is None:
-                            unavailable = exc.message
-                            say(f"the audio device is unavailable ({exc.message}); waiting for it")
-                        await trio.sleep(DEVICE_RETRY_S)
-                        continue
-                    if unavailable is not None:
-                        unavailable = None
-                        say("the audio device is back; the face follows its clock again")
-                    if not started and loop.stats.frames:
-                        started = True
-                        task_status.started(loop)
-                    if end_at is not None and now >= end_at:
-                        break
-                    if (
-                        config.speak_stdin
-                        and stdin_done.is_set()
-                        and not config.stay
-                        and end_at is None
-                        and all(tr.end + rate // 2 < now for tr in loop.timeline.tracks())
-                    ):
-                        break
-                nursery.cancel_scope.cancel()
+                    unavailable: str | None = None
+                    with collapse_single():
+                        async with trio.open_nursery() as watch:
+                            watch.start_soon(_watch_audio, audio, config.device, rate, say)
+                            while True:
+                                try:
+                                    now = await loop.frame()
+                                except AudioConnectionError:
+                                    raise  # the link is lost: stay_connected follows it back
+                                except AudioServerError as exc:
+                                    if exc.code != ErrorCode.BadDevice:
+                                        raise
+                                    # the device is lost (the server is reopening it): keep
+                                    # the last face up, say so once, and ask again
+                                    if unavailable is None:
+                                        unavailable = exc.message
+                                        say(
+                                            f"the audio device is unavailable ({exc.message}); "
+                                            "waiting for it"
+                                        )
+                                    await trio.sleep(DEVICE_RETRY_S)
+                                    continue
+                                if unavailable is not None:
+                                    unavailable = None
+                                    say(
+                                        "the audio device is back; the face follows its clock again"
+                                    )
+                                if not started and loop.stats.frames:
+                                    started = True
+                                    task_status.started(loop)
+                                if end_at is not None and now >= end_at:
+                                    break
+                                if (
+                                    config.speak_stdin
+                                    and stdin_done.is_set()
+                                    and not config.stay
+                                    and end_at is None
+                                    and all(
+                                        tr.end + rate // 2 < now for tr in loop.timeline.tracks()
+                                    )
+                                ):
+                                    break
+                            watch.cancel_scope.cancel()
+                    nursery.cancel_scope.cancel()  # the face is done: not a lost link
+                    await trio.sleep_forever()
+
+                # the audio server went away: the last face stays up, the loop follows it back
+                await stay_connected(
+                    lambda: audio_link(config, rate),
+                    frames,
+                    on_change=audio_changes(config, say),
+                    first=audio_link(config, rate, (audio, first)),
+                )
     finally:
         with trio.CancelScope(shield=True):
             await audio.aclose()

@@ -51,6 +51,7 @@ from facesynth.face_config import FaceConfig
 from facesynth.muscles import MUSCLE_NAMES
 from facesynth.sync import Track
 from facesynth.tk_controls import ClipCapture, ControlledPainter, Controls, ppm_bytes
+from facesynth.tts_link import TtsLink
 from facesynth.video import open_writer
 from protocol.tts_ops import (
     DEFAULT_RATE_WPM,
@@ -60,7 +61,6 @@ from protocol.tts_ops import (
     check_rate_wpm,
 )
 from service.groups import collapse_single
-from service.retry import Backoff
 from ttsd.api import list_voices
 from ttsd.client import LinkError, TtsClient, TtsError
 
@@ -532,31 +532,17 @@ class FaceWindow:
         self.painter = ControlledPainter(self.controls, **kwargs)
         return self.painter
 
-    async def _tts_requests(self) -> None:
-        """The window's own ttsd connection: the voice list, then speak/stop requests from the
-        buttons (each in a task, so Stop is answered while a long Speak is being accepted);
-        reconnects when ttsd goes away."""
-        backoff = Backoff(first=0.1, cap=2.0)
-        while True:
-            try:
-                async with TtsClient.connect(
-                    *self.config.ttsd,
-                    client_name="decface-face-ui",
-                    token=self.config.token,
-                    tls=self.config.tls,
-                ) as tts:
-                    listing = await tts.list_voices()
-                    self._set_voices(listing)
-                    backoff.reset()
-                    with collapse_single():
-                        async with trio.open_nursery() as nursery:
-                            async for request in self._tts_recv:
-                                nursery.start_soon(self._tts_request, tts, request, nursery)
-            except TtsError as exc:
-                self.status.set(f"ttsd: {exc}; reconnecting")
-            await backoff.wait()
+    async def _tts_requests(self, link: TtsLink) -> None:
+        """Speak/stop requests from the buttons over the face's own ttsd link, each in a task
+        (so Stop is answered while a long Speak is being accepted); a request made while ttsd
+        is away waits until the link is back."""
+        with collapse_single():
+            async with trio.open_nursery() as nursery:
+                async for request in self._tts_recv:
+                    nursery.start_soon(self._tts_request, link, request)
 
-    async def _tts_request(self, tts: TtsClient, request: tuple, nursery: trio.Nursery) -> None:
+    async def _tts_request(self, link: TtsLink, request: tuple) -> None:
+        tts = await link.connected()
         try:
             if request[0] == "speak":
                 _, text, opts = request
@@ -570,10 +556,17 @@ class FaceWindow:
             else:
                 stopped = await tts.stop(device=self.config.device)
                 self.status.set(f"stopped {stopped.get('stopped') or 'nothing'}")
-        except TtsError as exc:
+        except TtsError as exc:  # a lost link is followed back by the link itself
             self.status.set(f"ttsd refused: {exc}")
-            if isinstance(exc, LinkError):  # the connection is lost: reconnect
-                raise
+
+    async def _list_voices(self, tts: TtsClient) -> None:
+        """On every connection of the face's ttsd link: the voice menu from ttsd's list."""
+        try:
+            self._set_voices(await tts.list_voices())
+        except TtsError as exc:
+            if isinstance(exc, LinkError):
+                raise  # the link is lost: it reconnects, and lists them again
+            self.status.set(f"ttsd: cannot list the voices: {exc}")
 
     def _set_voices(self, listing: Mapping[str, Any]) -> None:
         voices = [v for v in listing.get("voices", []) if v.get("name")]
@@ -604,9 +597,10 @@ class FaceWindow:
             with collapse_single():
                 async with trio.open_nursery() as nursery:
                     self.nursery = nursery
-                    nursery.start_soon(self._tts_requests)
                     nursery.start_soon(self._close_on_sigterm)
                     self.loop = await nursery.start(self._run_loop, config, ended)
+                    assert self.loop.link is not None
+                    nursery.start_soon(self._tts_requests, self.loop.link)
                     self.status.set("ready: type text and press Speak (Control-Return)")
                     self.root.after(0, self._log_layout)
                     await ended.wait()
@@ -629,6 +623,7 @@ class FaceWindow:
                 self.present,
                 painter_factory=self._make_painter,
                 notify=self.status.set,
+                on_tts_connect=self._list_voices,
                 task_status=task_status,
             )
         finally:

@@ -6,15 +6,16 @@ from __future__ import annotations
 
 import logging
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import AsyncIterator, Awaitable, Callable, Mapping
+from contextlib import asynccontextmanager
 from typing import Any
 
 import trio
 
 from facesynth.face_config import CONNECT_WAIT_S, FaceConfig
 from facesynth.sync import BadEvent, Timeline
-from service.retry import Backoff
-from ttsd.client import LinkError, TtsClient, TtsError
+from service.reconnect import LinkChange, LinkState, stay_connected
+from ttsd.client import TtsClient, TtsError
 
 log = logging.getLogger("face")
 
@@ -30,13 +31,16 @@ class TtsLink:
         sound_end: Callable[[], int | None] | None = None,
         notify: Callable[[str], None] | None = None,
         timeline_for: Callable[[int], Timeline | None] | None = None,
+        on_connect: Callable[[TtsClient], Awaitable[None]] | None = None,
     ) -> None:
         """``sound_end()``: the device frame where sound already handed to the DAC ends (the
         last clock reading plus the output latency), or None; when the link to ttsd drops, the
         utterances shown are cut there, since the audio server drops a departed client's
         queued audio.  ``notify`` gets the link's status lines.  ``timeline_for(device)``: the
         timeline of an utterance on another device (the web gateway's browser-mode pages, each
-        its own device), or None to ignore it; the utterance's later events go there too."""
+        its own device), or None to ignore it; the utterance's later events go there too.
+        ``on_connect(client)``: run on every (re)connection, once subscribed (the Tk window
+        lists the voices again)."""
         self.config = config
         self.timeline = timeline
         self.sound_end = sound_end
@@ -46,6 +50,9 @@ class TtsLink:
         self.timeline_for = timeline_for
         #: utterances on other devices: their timelines, by utterance id
         self._elsewhere: dict[Any, Timeline] = {}
+        self.on_connect = [on_connect] if on_connect is not None else []
+        #: the present outage was logged at warning level already
+        self._outage_told = False
 
     def _lost(self, why: str) -> None:
         """The link dropped: stop the mouth where the sound stops, and say so."""
@@ -64,89 +71,102 @@ class TtsLink:
             )
 
     async def run(self, *, task_status: Any = trio.TASK_STATUS_IGNORED) -> None:
-        backoff = Backoff()
-        started = False
-        seen: set[Any] = set()  # the other devices already warned of
-        deadline = trio.current_time() + CONNECT_WAIT_S
-        while True:
-            try:
-                async with TtsClient.connect(
-                    *self.config.ttsd,
-                    client_name="decface-face",
-                    token=self.config.token,
-                    tls=self.config.tls,
-                ) as tts:
-                    await tts.subscribe()
-                    self.client = tts
-                    backoff.reset()
-                    self.ready.set()
-                    if not started:
-                        started = True
-                        task_status.started()
-                    elif self.notify is not None:
-                        self.notify(
-                            f"reconnected to ttsd at {self.config.ttsd[0]}:{self.config.ttsd[1]}"
-                        )
-                    async for name, body in tts.events():
-                        if (
-                            name == "utterance"
-                            and isinstance(body, dict)
-                            and body.get("device", self.config.device) != self.config.device
-                            and self._route(body)
-                        ):
-                            continue
-                        other = (
-                            self._elsewhere.get(body.get("id")) if isinstance(body, dict) else None
-                        )
-                        if other is not None:
-                            try:
-                                other.on_event(name, body)
-                            except BadEvent as exc:
-                                log.warning("ignoring a malformed %s event: %s", name, exc)
-                            if name == "utterance_end":
-                                self._elsewhere.pop(body.get("id"), None)
-                            continue
-                        if (
-                            name == "utterance"
-                            and isinstance(body, dict)
-                            and body.get("device", self.config.device) != self.config.device
-                        ):
-                            # ttsd speaks on several devices (a browser page is one):
-                            # another device's speech is not this face's, and routine
-                            (log.info if body.get("device") not in seen else log.debug)(
-                                "utterance %s plays on device %s, not on %s (whose "
-                                "clock this face follows): ignored",
-                                body.get("id"),
-                                body.get("device"),
-                                self.config.device,
-                            )
-                            seen.add(body.get("device"))
-                            continue
-                        try:
-                            self.timeline.on_event(name, body)
-                        except BadEvent as exc:
-                            log.warning("ignoring a malformed %s event from ttsd: %s", name, exc)
-            except TtsError as exc:
-                # unreachable or lost (no code): keep trying; refused (a code: access, budget,
-                # another service) is for the user to see at start
-                if not started and (
-                    trio.current_time() > deadline
-                    or not isinstance(exc, LinkError)
-                    or exc.code is not None
-                ):
-                    raise
-                # once per outage, not at every attempt
-                (log.warning if self.client is not None or backoff.fresh else log.debug)(
-                    "ttsd at %s:%d: %s; reconnecting", *self.config.ttsd, exc
-                )
-                if self.client is not None:
-                    self._lost(str(exc))
-            else:
-                if self.client is not None:
-                    self._lost("it closed the connection")
+        """Stay connected (:func:`service.reconnect.stay_connected`) until cancelled:
+        ``task_status.started()`` once first subscribed; the first connection waits up to
+        CONNECT_WAIT_S for ttsd to listen (a refusal, or ttsd still unreachable then, is
+        raised: the user sees it at start), later ones are tried for as long as it takes."""
+        await stay_connected(
+            self._connect,
+            self._follow,
+            on_change=self._changed,
+            retry_on=(TtsError,),
+            first_wait_s=CONNECT_WAIT_S,
+            task_status=task_status,
+        )
+
+    @asynccontextmanager
+    async def _connect(self) -> AsyncIterator[TtsClient]:
+        async with TtsClient.connect(
+            *self.config.ttsd,
+            client_name="decface-face",
+            token=self.config.token,
+            tls=self.config.tls,
+        ) as tts:
+            await tts.subscribe()
+            yield tts
+
+    def _changed(self, change: LinkChange) -> None:
+        """The link's status lines and log: a loss is told (and the mouth cut), the failed
+        attempts after it once per outage, a reconnection."""
+        host, port = self.config.ttsd
+        if change.state is LinkState.RECONNECTED and self.notify is not None:
+            self.notify(f"reconnected to ttsd at {host}:{port}")
+        elif change.state is LinkState.LOST:
             self.client = None
             self.ready = trio.Event()
-            await backoff.wait()
+            if change.error is not None:
+                log.warning("ttsd at %s:%d: %s; reconnecting", host, port, change.error)
+            self._outage_told = True
+            self._lost(str(change.error) if change.error else "it closed the connection")
+        elif change.state is LinkState.FAILED:
+            (log.debug if self._outage_told else log.warning)(
+                "ttsd at %s:%d: %s; reconnecting", host, port, change.error
+            )
+            self._outage_told = True
+        else:
+            self._outage_told = False
+
+    async def _follow(self, tts: TtsClient) -> None:
+        """One connection's life: the hooks, then ttsd's events into the timelines until the
+        connection ends."""
+        self.client = tts
+        self.ready.set()
+        for hook in self.on_connect:
+            await hook(tts)
+        seen: set[Any] = set()  # the other devices already warned of
+        async for name, body in tts.events():
+            if (
+                name == "utterance"
+                and isinstance(body, dict)
+                and body.get("device", self.config.device) != self.config.device
+                and self._route(body)
+            ):
+                continue
+            other = self._elsewhere.get(body.get("id")) if isinstance(body, dict) else None
+            if other is not None:
+                try:
+                    other.on_event(name, body)
+                except BadEvent as exc:
+                    log.warning("ignoring a malformed %s event: %s", name, exc)
+                if name == "utterance_end":
+                    self._elsewhere.pop(body.get("id"), None)
+                continue
+            if (
+                name == "utterance"
+                and isinstance(body, dict)
+                and body.get("device", self.config.device) != self.config.device
+            ):
+                # ttsd speaks on several devices (a browser page is one):
+                # another device's speech is not this face's, and routine
+                (log.info if body.get("device") not in seen else log.debug)(
+                    "utterance %s plays on device %s, not on %s (whose "
+                    "clock this face follows): ignored",
+                    body.get("id"),
+                    body.get("device"),
+                    self.config.device,
+                )
+                seen.add(body.get("device"))
+                continue
+            try:
+                self.timeline.on_event(name, body)
+            except BadEvent as exc:
+                log.warning("ignoring a malformed %s event from ttsd: %s", name, exc)
+
+    async def connected(self) -> TtsClient:
+        """The live ttsd client, waiting for the link to (re)connect if it is down."""
+        while (client := self.client) is None:  # a lost link makes a fresh, unset ready
+            await self.ready.wait()
+        return client
 
     def _route(self, body: dict[str, Any]) -> bool:
         """An utterance on another device: into the timeline ``timeline_for`` names (True when
@@ -174,8 +194,7 @@ class TtsLink:
                 file=sys.stderr,
                 flush=True,
             )
-        while (client := self.client) is None:  # a lost link makes a fresh, unset ready
-            await self.ready.wait()
+        client = await self.connected()
         try:
             res = await client.speak(
                 line,

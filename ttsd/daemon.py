@@ -18,7 +18,8 @@ import itertools
 import logging
 import os
 import threading
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager
 from typing import Any
 
 import numpy as np
@@ -40,7 +41,8 @@ from protocol.tts_ops import (
 )
 from service.errors import ConnectionLost
 from service.groups import collapse_single
-from service.retry import Backoff, connect_with_retry
+from service.reconnect import LinkChange, LinkState, stay_connected
+from service.retry import connect_with_retry
 from service.server import Service
 from service.session import Session
 from ttsd import api
@@ -303,31 +305,36 @@ class TtsDaemon(Service[Peer]):
 
     async def _follow_audio(self) -> None:
         """Notice at once when the audio server goes away (reading the connection's events,
-        which end when the server does), and reconnect until it is back: its clocks then start
-        afresh, so the schedules do too (:meth:`Schedule.new_epoch`), and the first utterance
-        after it needs no reconnection of its own.  A ``device_lost`` event (the connection is
-        subscribed to it) drops that device's lane at once, even while it is idle."""
+        which end when the server does), and reconnect until it is back
+        (:func:`service.reconnect.stay_connected`): its clocks then start afresh, so the
+        schedules do too (:meth:`Schedule.new_epoch`), and the first utterance after it needs
+        no reconnection of its own.  A ``device_lost`` event (the connection is subscribed to
+        it) drops that device's lane at once, even while it is idle."""
+        await stay_connected(
+            self._shared_audio, self._read_audio_events, on_change=self._audio_changed
+        )
 
-        while True:
+    @asynccontextmanager
+    async def _shared_audio(self) -> AsyncIterator[AudioClient]:
+        """The audio server connection the speakers share: the one open, or a new one (one
+        attempt at a time, under the lock: a speak meanwhile gets its BadDevice quickly).  It
+        is not closed on leaving: the next :meth:`_connect_audio` replaces it."""
+        async with self._connect_lock:
+            if self.audio is None or self.audio.closed:
+                await self._connect_audio(0.0)
+            assert self.audio is not None
             audio = self.audio
-            if audio is not None and not audio.closed:
-                try:
-                    async for event in audio.events():  # ends with the connection
-                        self._on_audio_event(event)
-                except AudioConnectionError as exc:
-                    log.warning("lost the audio server (%s); reconnecting", exc)
-            backoff = Backoff()
-            while True:  # one attempt at a time: a speak meanwhile gets its BadDevice quickly
-                async with self._connect_lock:
-                    if self.audio is not None and self.audio is not audio and not self.audio.closed:
-                        break  # the speaker reconnected first
-                    try:
-                        await self._connect_audio(0.0)
-                        log.warning("reconnected to the audio server")
-                        break
-                    except AudioConnectionError:
-                        pass
-                await backoff.wait()
+        yield audio
+
+    async def _read_audio_events(self, audio: AudioClient) -> None:
+        async for event in audio.events():  # ends with the connection
+            self._on_audio_event(event)
+
+    def _audio_changed(self, change: LinkChange) -> None:
+        if change.state is LinkState.LOST and change.error is not None:
+            log.warning("lost the audio server (%s); reconnecting", change.error)
+        elif change.state is LinkState.RECONNECTED:
+            log.warning("reconnected to the audio server")
 
     def _on_audio_event(self, event: Event) -> None:
         """One event of the audio server: a ``device_lost`` ends that device's speech

@@ -76,20 +76,13 @@ def test_loopback_connections_are_held_to_the_total_only():
     assert dropped == ["l0"]
 
 
-def test_backoff_doubles_to_its_cap_and_connecting_retries_only_what_may_pass():
+def test_connecting_retries_only_what_may_pass():
     import trio
 
     from service.errors import Refused, Unreachable
-    from service.retry import Backoff, connect_with_retry
-
-    backoff = Backoff(first=0.01, cap=0.03)
-    assert backoff.fresh
+    from service.retry import connect_with_retry
 
     async def main():
-        waits = []
-        for _ in range(3):
-            waits.append(backoff.delay)
-            await backoff.wait()
         tries = []
 
         async def flaky():
@@ -109,9 +102,7 @@ def test_backoff_doubles_to_its_cap_and_connecting_retries_only_what_may_pass():
             await connect_with_retry(refused, 5.0)
         except Refused:
             pass
-        return waits, got, len(tries) - before
+        return got, len(tries) - before
 
-    waits, got, refused_tries = trio.run(main)
-    assert waits == [0.01, 0.02, 0.03] and not backoff.fresh
-    backoff.reset()
-    assert backoff.fresh and got == "up" and refused_tries == 1
+    got, refused_tries = trio.run(main)
+    assert got == "up" and refused_tries == 1
