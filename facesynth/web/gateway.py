@@ -46,7 +46,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from audioserver.client import AudioClient
 from audioserver.client_base import AudioConnectionError, AudioServerError, TimeReading
-from facesynth.client import connect_audio, reconnect_audio
+from facesynth.client import audio_changes, audio_link, connect_audio
 from facesynth.face_config import FaceConfig
 from facesynth.painter import FacePainter
 from facesynth.sync import Timeline
@@ -64,6 +64,8 @@ from facesynth.web.messages import (
 from facesynth.web.poses import HEADER, PoseStream, mesh_description
 from protocol.auth import new_nonce, proof_valid
 from service.access import AccessPolicy
+from service.errors import ConnectionLost
+from service.reconnect import LinkChange, LinkState, stay_connected
 from service.tls import ClientTls
 from ttsd.client import TtsError
 
@@ -232,26 +234,43 @@ class Gateway:
 
     async def _follow_audio(self) -> None:
         """Send poses every TICK_S; follow a restarted audio server back (a new clock)."""
+        assert self.audio is not None and self.reading is not None
+        face_changes = audio_changes(self.face_config, self.notify)
+
+        def changed(change: LinkChange) -> None:
+            if change.state is LinkState.LOST:
+                self.audio = None
+                self.notify(f"lost the audio server ({change.error}); reconnecting")
+            elif change.state is LinkState.RECONNECTED:
+                self.notify("reconnected to the audio server; its clock starts afresh")
+            elif change.state is LinkState.FAILED:
+                face_changes(change)  # a refusal is said, as the face says it
+
+        await stay_connected(
+            lambda: audio_link(self.face_config, self.rate),
+            self._send_poses,
+            on_change=changed,
+            first=audio_link(self.face_config, self.rate, (self.audio, self.reading)),
+        )
+
+    async def _send_poses(self, conn: tuple[AudioClient, TimeReading]) -> None:
+        """The poses over one audio server connection (a new one: its clock starts afresh)."""
         assert self.stream is not None and self.painter is not None
+        audio, reading = conn
+        if audio is not self.audio:
+            self.audio, self.reading = audio, reading
+            self.timeline.clear()
+            self.painter.origin = reading.time
+            self.stream.reset()
+            self.broadcast(reply("epoch"))
         while True:
             try:
                 async with self._audio_lock:
                     reading = await self.now()
-            except (AudioConnectionError, AudioServerError) as exc:
-                self.notify(f"lost the audio server ({exc}); reconnecting")
-                old = self.audio
-                self.audio = None
-                if old is not None:
-                    with trio.CancelScope(shield=True):
-                        await old.aclose()
-                audio, reading = await reconnect_audio(self.face_config, self.rate, self.notify)
-                self.audio, self.reading = audio, reading
-                self.timeline.clear()
-                self.painter.origin = reading.time
-                self.stream.reset()
-                self.broadcast(reply("epoch"))
-                self.notify("reconnected to the audio server; its clock starts afresh")
-                continue
+            except AudioServerError as exc:  # no device clock: follow it back as a lost link
+                if isinstance(exc, AudioConnectionError):
+                    raise
+                raise ConnectionLost(None, str(exc)) from exc
             due = [(pose.time, pose.pack(self.rate)) for pose in self.stream.due(reading.time)]
             self.broadcast_poses(due, reading.time)
             self.timeline.prune(reading.time, keep=self.rate)
