@@ -29,14 +29,12 @@ also prints the 1-minute load average at its end.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import random
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,61 +46,15 @@ import trio  # noqa: E402
 
 from audioserver.address import parse_server  # noqa: E402
 from audioserver.client import AudioClient  # noqa: E402
+from bench.rig.processes import server_running  # noqa: E402
 
 POLL_HZ = 60.0
 STREAM_VALUE = 8  # LIN16 value each stream plays
 CHUNK_S = 0.1
 LEAD_S = 0.3
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@contextlib.contextmanager
-def own_server(rate: int) -> Iterator[tuple[str, int]]:
-    """Start ``decface server`` on a free port with the loopback device; stop it afterwards."""
-    port = free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "decface",
-        "server",
-        "--listen",
-        f"127.0.0.1:{port}",
-        "--device",
-        "loopback",
-        "--sample-rate",
-        str(rate),
-        "--max-connections",
-        "2048",
-    ]
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen(
-        cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    try:
-        deadline = time.monotonic() + 20
-        while True:
-            if proc.poll() is not None:
-                err = proc.stderr.read() if proc.stderr is not None else b""
-                raise SystemExit(f"server exited: {err.decode()[-2000:]}")
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise SystemExit("server did not start listening within 20 s") from None
-                time.sleep(0.05)
-        yield "127.0.0.1", port
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+#: The server the bench starts unless given ``--server``: the loopback device at 8 kHz, with
+#: room for every poller.
+SERVER_ARGS = ("--device", "loopback", "--sample-rate", "8000", "--max-connections", "2048")
 
 
 def pct(values: list[int], q: float) -> float:
@@ -369,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         host, port = parse_server(args.server)
         run(host, port, args)
     else:
-        with own_server(8000) as (host, port):
+        with server_running(SERVER_ARGS) as (host, port):
             run(host, port, args)
     return 0
 

@@ -29,7 +29,6 @@ import resource
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,7 +39,7 @@ import numpy as np  # noqa: E402
 import trio  # noqa: E402
 
 from audioserver.address import parse_server  # noqa: E402
-from bench.audioserver_bench import free_port  # noqa: E402
+from bench.rig.processes import server_running  # noqa: E402
 from protocol.audio_ops import AUDIO_PROTOCOL, AUDIO_PROTOCOL_VERSION  # noqa: E402
 from protocol.connection import Connection, Role  # noqa: E402
 from protocol.events import Hello  # noqa: E402
@@ -56,40 +55,6 @@ def raise_nofile(needed: int) -> int:
         top = needed if hard == resource.RLIM_INFINITY else min(needed, hard)
         resource.setrlimit(resource.RLIMIT_NOFILE, (top, hard))
     return resource.getrlimit(resource.RLIMIT_NOFILE)[0]
-
-
-@contextlib.contextmanager
-def own_server() -> Iterator[tuple[str, int]]:
-    """``decface server`` with the loopback device on a free port; stopped afterwards."""
-    port = free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "decface",
-        "server",
-        "--listen",
-        f"127.0.0.1:{port}",
-        "--device",
-        "loopback",
-    ]
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen(
-        cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    try:
-        banner = proc.stdout.readline() if proc.stdout else ""
-        if "listening" not in banner:
-            raise SystemExit(
-                f"the server did not start: {banner!r} "
-                f"{proc.stderr.read()[-2000:] if proc.stderr else ''}"
-            )
-        yield "127.0.0.1", port
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
 
 
 # -- the attacker (a process of its own) ------------------------------------------------------
@@ -337,7 +302,9 @@ def main() -> int:
         return run_attacker(args)
 
     with contextlib.ExitStack() as stack:
-        host, port = parse_server(args.server) if args.server else stack.enter_context(own_server())
+        host, port = (
+            parse_server(args.server) if args.server else stack.enter_context(server_running())
+        )
         load = os.getloadavg()[0]
         print(
             f"flood against the audio server at {host}:{port}: {args.idle} idle + "

@@ -13,8 +13,9 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -148,6 +149,19 @@ def start_server(
     log = tmp / "server.log"
     proc = spawn_decface(["server", "--listen", "127.0.0.1:0", *device_args], log, env=env)
     return proc, _listening(proc, log, SERVER_LISTENING, timeout)
+
+
+@contextlib.contextmanager
+def server_running(args: Sequence[str] = ("--device", "loopback")) -> Iterator[tuple[str, int]]:
+    """``decface server ARGS`` on a free port for the length of a ``with`` block (its log in a
+    temporary folder, shown if it fails to start); yields (host, port)."""
+    with tempfile.TemporaryDirectory(prefix="decface-server-") as tmp:
+        proc, address = start_server(Path(tmp), args)
+        try:
+            host, port = address.rsplit(":", 1)
+            yield host, int(port)
+        finally:
+            stop_processes([proc])
 
 
 def start_ttsd(
