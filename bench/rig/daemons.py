@@ -6,7 +6,7 @@ from __future__ import annotations
 import functools
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import trio
@@ -20,6 +20,10 @@ from ttsd.daemon_config import DaemonConfig
 class Daemons:
     audio: AudioServer
     tts: TtsDaemon | None
+    _nursery: trio.Nursery | None = None
+    _tts_config: dict[str, Any] = field(default_factory=dict)
+    _tts_ended: trio.Event | None = None
+    _tts_scope: trio.CancelScope | None = None
 
     @property
     def audio_port(self) -> int:
@@ -30,6 +34,38 @@ class Daemons:
         assert self.tts is not None
         return self.tts.port
 
+    async def _start_tts(self, port: int) -> None:
+        assert self._nursery is not None
+        config = DaemonConfig(
+            port=port, audioserver=("127.0.0.1", self.audio.port), **self._tts_config
+        )
+        self.tts = TtsDaemon(config)
+        self._tts_scope, self._tts_ended = trio.CancelScope(), trio.Event()
+        await self._nursery.start(self._serve_tts, self.tts, self._tts_scope, self._tts_ended)
+
+    @staticmethod
+    async def _serve_tts(
+        daemon: TtsDaemon,
+        scope: trio.CancelScope,
+        ended: trio.Event,
+        task_status: Any = trio.TASK_STATUS_IGNORED,
+    ) -> None:
+        try:
+            with scope:
+                await daemon.serve(task_status=task_status)
+        finally:
+            ended.set()
+
+    async def restart_tts(self, down_s: float = 0.5) -> None:
+        """ttsd goes away (its clients' connections end), and ``down_s`` later a fresh one
+        listens on the same port: what a client that follows ttsd back must survive."""
+        assert self._tts_scope is not None and self._tts_ended is not None
+        port = self.tts_port
+        self._tts_scope.cancel()
+        await self._tts_ended.wait()
+        await trio.sleep(down_s)
+        await self._start_tts(port)
+
 
 @asynccontextmanager
 async def daemons(
@@ -39,15 +75,12 @@ async def daemons(
     says ``preload=True``); cancelled on exit."""
     async with trio.open_nursery() as nursery:
         audio = await nursery.start(serve, ServerConfig(port=0, **(audio_config or {})))
-        daemon = None
+        tts_config.setdefault("preload", False)
+        rig = Daemons(audio, None, nursery, tts_config)
         if tts:
-            tts_config.setdefault("preload", False)
-            daemon = TtsDaemon(
-                DaemonConfig(port=0, audioserver=("127.0.0.1", audio.port), **tts_config)
-            )
-            await nursery.start(daemon.serve)
+            await rig._start_tts(tts_config.pop("port", 0))
         try:
-            yield Daemons(audio, daemon)
+            yield rig
         finally:
             nursery.cancel_scope.cancel()
 

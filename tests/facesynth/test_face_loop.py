@@ -4,58 +4,37 @@ says, and follows a restarted ttsd again (it resubscribes)."""
 import pytest
 import trio
 
-from audioserver.server import ServerConfig, serve
-from bench.rig.processes import free_ports
+from bench.rig.daemons import daemons
 from facesynth.client import run_face
 from facesynth.face_config import FaceConfig
 from facesynth.framelog import read_frame_log
 from ttsd.client import TtsClient
-from ttsd.daemon import TtsDaemon
-from ttsd.daemon_config import DaemonConfig
 
 pytestmark = pytest.mark.timeout(120)
 
 
 def test_the_face_follows_ttsd_and_a_restarted_ttsd(tmp_path):
-    tts_port = free_ports(1)[0]
     log = tmp_path / "frames.jsonl"
 
-    async def ttsd_for(audio_port: int, task_status=trio.TASK_STATUS_IGNORED):
-        daemon = TtsDaemon(
-            DaemonConfig(host="127.0.0.1", port=tts_port, audioserver=("127.0.0.1", audio_port))
-        )
-        await daemon.serve(task_status=task_status)
-
     async def main():
-        async with trio.open_nursery() as nursery:
-            server = await nursery.start(serve, ServerConfig(host="127.0.0.1", port=0))
-            tts_scope = trio.CancelScope()
-
-            async def run_ttsd(task_status=trio.TASK_STATUS_IGNORED):
-                with tts_scope:
-                    await ttsd_for(server.port, task_status=task_status)
-
-            await nursery.start(run_ttsd)
+        async with daemons() as rig, trio.open_nursery() as nursery:
             config = FaceConfig(
-                server=("127.0.0.1", server.port),
-                ttsd=("127.0.0.1", tts_port),
+                server=("127.0.0.1", rig.audio_port),
+                ttsd=("127.0.0.1", rig.tts_port),
                 size=(128, 80),
                 frame_log=log,
-                duration_s=9.0,
-            )
+            )  # no duration: it runs until this test is done with it, however slow the machine
             face = await nursery.start(run_face, config)
-            async with TtsClient.connect("127.0.0.1", tts_port) as tts:
+            async with TtsClient.connect("127.0.0.1", rig.tts_port) as tts:
                 first = await tts.speak("Bob.")
             with trio.fail_after(15):  # (ttsd's queued sound would go with it: let it play)
                 while await face.now() < first["end"] + 800:
                     await trio.sleep(0.05)
-            tts_scope.cancel()  # ttsd goes away ...
-            await trio.sleep(0.5)
-            await nursery.start(ttsd_for, server.port)  # ... and comes back on the same port
+            await rig.restart_tts()  # ttsd goes away and comes back on the same port
             with trio.fail_after(10):
                 while face.link.client is None:
                     await trio.sleep(0.05)
-            async with TtsClient.connect("127.0.0.1", tts_port) as tts:
+            async with TtsClient.connect("127.0.0.1", rig.tts_port) as tts:
                 second = await tts.speak("Mama.")
             with trio.fail_after(15):  # (a restarted ttsd counts its ids from 1 again)
                 while await face.now() < second["end"] + 2400:
@@ -83,7 +62,6 @@ def test_the_live_face_draws_the_face_file_it_is_given(tmp_path):
     mine.write_text(default_mesh_path().read_text())
     for name in ("face.png", "mouthparts.png"):
         (tmp_path / name).write_bytes((default_mesh_path().parent / name).read_bytes())
-    tts_port = free_ports(1)[0]
     painters = []
 
     def factory(**kwargs):
@@ -91,17 +69,10 @@ def test_the_live_face_draws_the_face_file_it_is_given(tmp_path):
         return painters[-1]
 
     async def main():
-        async with trio.open_nursery() as nursery:
-            server = await nursery.start(serve, ServerConfig(host="127.0.0.1", port=0))
-            daemon = TtsDaemon(
-                DaemonConfig(
-                    host="127.0.0.1", port=tts_port, audioserver=("127.0.0.1", server.port)
-                )
-            )
-            await nursery.start(daemon.serve)
+        async with daemons() as rig, trio.open_nursery() as nursery:
             config = FaceConfig(
-                server=("127.0.0.1", server.port),
-                ttsd=("127.0.0.1", tts_port),
+                server=("127.0.0.1", rig.audio_port),
+                ttsd=("127.0.0.1", rig.tts_port),
                 size=(64, 40),
                 duration_s=0.5,
                 face=mine,
