@@ -8,8 +8,7 @@ import signal
 import sys
 from pathlib import Path
 
-from facesynth.cli_render import parse_size, positive_number
-from protocol.paper import PAPER_DISPLAY_RATE_HZ, PAPER_FRAME_SIZE
+from facesynth.cli_args import add_frame_arguments
 from service.cli import words_per_minute
 
 EPILOG = (
@@ -51,7 +50,6 @@ def default_workers() -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``decface batch`` to the ``decface`` parser."""
-    w, h = PAPER_FRAME_SIZE
     p = sub.add_parser(
         "batch",
         help="render every line of a manifest (CSV or JSON Lines) on a dask.distributed cluster",
@@ -84,13 +82,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--voice", default="paul", help="voice for lines without one (default paul)")
     p.add_argument("--rate", type=words_per_minute, default=None, help="words per minute default")
-    p.add_argument(
-        "--fps",
-        type=positive_number,
-        default=float(PAPER_DISPLAY_RATE_HZ),
-        help=f"frames per second default ({PAPER_DISPLAY_RATE_HZ})",
-    )
-    p.add_argument("--size", type=parse_size, default=(w, h), help=f"WxH default ({w}x{h})")
+    add_frame_arguments(p, of=" of lines without their own")
     p.add_argument(
         "--outputs", type=_outputs, default=("mp4",), help="outputs default (mp4; e.g. 'mp4 wav')"
     )

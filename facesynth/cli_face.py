@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 import stat
 import sys
@@ -12,16 +11,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from audioserver.address import parse_server
-from facesynth.cli_fit import add_face_arguments, face_from_args
-from facesynth.cli_render import TRAJECTORIES, parse_size
+from facesynth.cli_args import add_link_arguments, add_look_arguments, parse_size, start_command
+from facesynth.cli_fit import add_face_arguments
 from protocol.paper import PAPER_DISPLAY_RATE_HZ, PAPER_FRAME_SIZE
 from protocol.tts_ops import RATE_WPM_MAX, RATE_WPM_MIN
-from service.cli import (
-    add_client_tls_arguments,
-    client_tls_from_args,
-    pause_ms,
-    words_per_minute,
-)
+from service.cli import client_tls_from_args, pause_ms, words_per_minute
 from service.tokens import read_token
 
 if TYPE_CHECKING:  # the face client loads trio and the renderer: not on decface --help's path
@@ -52,34 +46,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "server (paper §3.2, §3.4).  Text piped to standard input is spoken line by "
         "line: echo 'Hello there.' | decface face",
     )
-    p.add_argument(
-        "--server",
-        metavar="HOST:PORT",
-        default=None,
-        help="audio server (default: $AUDIOSERVER, else 127.0.0.1:1411)",
-    )
-    p.add_argument(
-        "--ttsd",
-        metavar="HOST:PORT",
-        default=None,
-        help="ttsd (default: $TTSD, else 127.0.0.1:1412)",
-    )
+    add_link_arguments(p)
     p.add_argument(
         "--token-file",
         metavar="F",
         default=None,
         help="token for non-loopback servers (default: $DECFACE_TOKEN_FILE)",
     )
-    add_client_tls_arguments(p)
-    p.add_argument("--device", type=int, default=0, help="audio server device whose clock is used")
     p.add_argument("--mode", choices=("texture", "wireframe"), default="texture")
-    p.add_argument(
-        "--trajectory",
-        choices=TRAJECTORIES,
-        default="cosine",
-        help="mouth trajectory: cosine (eq. 2), linear (eq. 1), dynamic (eqs. 3-7), "
-        "dynamic-c, coarticulation",
-    )
+    add_look_arguments(p)
     p.add_argument("--size", type=parse_size, default=(w, h), help=f"WxH (default {w}x{h})")
     p.add_argument(
         "--fps",
@@ -87,7 +62,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=float(PAPER_DISPLAY_RATE_HZ),
         help=f"target display rate (default {PAPER_DISPLAY_RATE_HZ}, the paper's)",
     )
-    p.add_argument("--expression", default=None, help="a named expression (e.g. smile)")
     p.add_argument("--headless", action="store_true", help="render without a display")
     p.add_argument(
         "--frame-log",
@@ -180,17 +154,9 @@ def _stdin_is_text() -> bool:
 
 def run_face_command(args: argparse.Namespace) -> int:
     """``decface face``."""
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING, format="face: %(message)s"
-    )
-    face, status = face_from_args(args, "face")
-    if status:
+    config, status = start_command(args, "face", config_from_args)
+    if config is None:
         return status
-    try:
-        config = config_from_args(args, face)
-    except (ValueError, OSError) as exc:
-        print(f"decface face: {exc}", file=sys.stderr)
-        return 2
     from audioserver.client_base import AudioServerError  # (trio, as above)
     from ttsd.client import TtsError
 

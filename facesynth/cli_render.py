@@ -6,32 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from facesynth.cli_args import add_frame_arguments, add_look_arguments
 from facesynth.cli_fit import add_face_arguments, face_from_args
-from protocol.paper import PAPER_DISPLAY_RATE_HZ, PAPER_FRAME_SIZE, PAPER_SAMPLE_RATE_HZ
+from protocol.paper import PAPER_SAMPLE_RATE_HZ
 from protocol.tts_ops import MAX_TEXT_CHARS, check_text
 from service.cli import add_offline_speech_arguments
-
-TRAJECTORIES = ("cosine", "linear", "dynamic", "dynamic-c", "coarticulation")
-MAX_SIDE = 4096
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"512x320"`` → ``(512, 320)``; sizes from 16 to 4096 pixels a side."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must look like 512x320, got {text!r}") from None
-    if not (16 <= w <= MAX_SIDE and 16 <= h <= MAX_SIDE):
-        raise argparse.ArgumentTypeError(f"size {w}x{h} out of range 16..{MAX_SIDE} per side")
-    return w, h
-
-
-def positive_number(text: str) -> float:
-    """A number in (0, 1000]: frames per second (ArgumentTypeError otherwise)."""
-    value = float(text)
-    if not value > 0 or value > 1000:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1000], got {text!r}")
-    return value
 
 
 class _Once(argparse.Action):
@@ -51,7 +30,6 @@ class _Once(argparse.Action):
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``decface render`` to the ``decface`` parser."""
-    w, h = PAPER_FRAME_SIZE
     p = sub.add_parser(
         "render",
         help="render spoken text (or a recording) to a video with sound (no sound card, display "
@@ -110,22 +88,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_offline_speech_arguments(p)
     p.add_argument("--sample-rate", type=int, default=PAPER_SAMPLE_RATE_HZ, help="audio rate, Hz")
-    p.add_argument(
-        "--fps",
-        type=positive_number,
-        default=float(PAPER_DISPLAY_RATE_HZ),
-        help=f"frames per second (default {PAPER_DISPLAY_RATE_HZ})",
-    )
-    p.add_argument("--size", type=parse_size, default=(w, h), help=f"WxH (default {w}x{h})")
+    add_frame_arguments(p)
     p.add_argument("--mode", choices=("texture", "wireframe"), default="texture")
-    p.add_argument(
-        "--trajectory",
-        choices=TRAJECTORIES,
-        default="cosine",
-        help="mouth trajectory: cosine (eq. 2), linear (eq. 1), dynamic (eqs. 3-7, "
-        "preset b), dynamic-c (preset c), coarticulation",
-    )
-    p.add_argument("--expression", help="a named expression layered on the speech (e.g. smile)")
+    add_look_arguments(p)
     p.add_argument("--muscles", action="store_true", help="draw the six muscles over the face")
     p.add_argument("--wav", type=Path, action=_Once, help="also write the speech as a WAV file")
     p.add_argument(

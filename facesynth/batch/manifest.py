@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TypeVar
 
-from facesynth.cli_render import parse_size, positive_number
+from facesynth.cli_args import parse_size, positive_number
 from protocol.paper import PAPER_DISPLAY_RATE_HZ, PAPER_FRAME_SIZE
 from protocol.tts_ops import DEFAULT_RATE_WPM, check_rate_wpm, check_text
 

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from typing import TYPE_CHECKING
 
 from audioserver.address import parse_server
-from facesynth.cli_fit import add_face_arguments, face_from_args
-from facesynth.cli_render import TRAJECTORIES
+from facesynth.cli_args import add_link_arguments, add_look_arguments, start_command
+from facesynth.cli_fit import add_face_arguments
 from facesynth.web.messages import WEB_DEFAULT_PORT as WEB_PORT
 from service.address import parse_listen
-from service.cli import add_client_tls_arguments, client_tls_from_args
+from service.cli import client_tls_from_args
 from service.tokens import read_token
 
 if TYPE_CHECKING:
@@ -63,14 +62,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"where to serve the page (default 127.0.0.1:{WEB_PORT})",
     )
-    p.add_argument(
-        "--server", metavar="HOST:PORT", default=None, help="audio server (default $AUDIOSERVER)"
-    )
-    p.add_argument("--ttsd", metavar="HOST:PORT", default=None, help="ttsd (default $TTSD)")
-    add_client_tls_arguments(p)
-    p.add_argument("--device", type=int, default=0, help="audio server device the face follows")
-    p.add_argument("--trajectory", choices=TRAJECTORIES, default="cosine")
-    p.add_argument("--expression", default=None, help="a named expression (e.g. smile)")
+    add_link_arguments(p)
+    add_look_arguments(p)
     add_web_arguments(p)
     add_face_arguments(p)
     p.add_argument("-v", "--verbose", action="store_true", help="log what the gateway does")
@@ -109,17 +102,9 @@ def config_from_args(args: argparse.Namespace, face: object = None) -> WebConfig
 
 def run_web_command(args: argparse.Namespace) -> int:
     """``decface web``."""
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING, format="web: %(message)s"
-    )
-    face, status = face_from_args(args, "web")
-    if status:
+    config, status = start_command(args, "web", config_from_args)
+    if config is None:
         return status
-    try:
-        config = config_from_args(args, face)
-    except (ValueError, OSError) as exc:
-        print(f"decface web: {exc}", file=sys.stderr)
-        return 2
     import trio
 
     from audioserver.client_base import AudioServerError
