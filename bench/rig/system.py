@@ -84,6 +84,19 @@ class System:
         assert m, out
         return Said(text, int(m[1]), int(m[2]), int(m[3]), int(m[4]), bool(m[5]))
 
+    def say_back_to_back(self, texts: Sequence[str]) -> list[Said]:
+        """Speak ``texts`` one after another over one ttsd connection (the client API ``decface
+        say`` uses, in this process): each is queued as soon as the one before is accepted,
+        while it still sounds, however slowly new processes start on a loaded machine."""
+        from ttsd.blocking import BlockingTtsClient
+
+        said = []
+        with BlockingTtsClient.connect(self.tts, client_name="e2e", timeout=60) as tts:
+            for text in texts:
+                r = tts.speak(text)
+                said.append(Said(text, r.id, r.t0, r.frames, r.rate, r.stopped))
+        return said
+
     def now(self) -> int:
         """The device time (an in-process client: no process start per reading)."""
         from audioserver.blocking import BlockingAudioClient

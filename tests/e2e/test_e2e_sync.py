@@ -208,13 +208,16 @@ def _report(tmp: Path, figures: dict[str, float]) -> None:
 def test_say_face_and_audio_stay_in_sync(tmp_path: Path) -> None:
     system = System(tmp_path)
     try:
-        system.start(face_seconds=15)
+        system.start(face_seconds=20)
         rec = Recorder(system)
-        said = []
-        for text in SENTENCES:
-            s = system.say(text)
+        # the first with `decface say`, as a user sends it; the others back to back behind it
+        # over one connection (a `decface say` each would race its own start-up, seconds on a
+        # loaded machine, against the speech before it)
+        said = [system.say(SENTENCES[0])]
+        rec.add(said[0])
+        said += system.say_back_to_back(SENTENCES[1:])
+        for s in said[1:]:
             rec.add(s)
-            said.append(s)
         rec.join()
         log = system.wait_face(timeout=30)
         assert system.face is not None and system.face.returncode == 0, log
