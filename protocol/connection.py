@@ -41,7 +41,7 @@ from protocol.events import (
     _NeedData,
 )
 from protocol.framing import DEFAULT_MAX_FRAME, FrameDecoder, decode_body, encode_frame
-from protocol.wire import MAX_REQUEST_ID, from_wire, to_wire
+from protocol.wire import MAX_REQUEST_ID, from_wire, server_phrase, to_wire
 
 
 class Role(Enum):
@@ -229,15 +229,14 @@ class Connection:
 
     def _check_match(self, protocol: str, version: int, who: str) -> None:
         if protocol != self.protocol or version != self.version:
-            me = "server" if who == "client" else "client"
-            server = (self.protocol, self.version) if who == "client" else (protocol, version)
-            raise ProtocolError(
-                ErrorCode.BadMatch,
-                f"the {who} speaks {protocol!r} version {version}; "
-                f"the {me} speaks {self.protocol!r} version {self.version}",
-                fatal=True,
-                server=server,
-            )
+            if who == "client":  # the server end: the hello's protocol is the client's
+                server = (self.protocol, self.version)
+                text = f"the client speaks {protocol!r} version {version}; {server_phrase(*server)}"
+            else:  # the client end: the welcome's protocol is the server's
+                server = (protocol, version)
+                mine = f"the client speaks {self.protocol!r} version {self.version}"
+                text = f"{server_phrase(*server)}; {mine}"
+            raise ProtocolError(ErrorCode.BadMatch, text, fatal=True, server=server)
 
     # -- sending -------------------------------------------------------------------------------
     def send(

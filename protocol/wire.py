@@ -7,6 +7,7 @@ non-fatal and carry that ``request_id``; every other malformed message is fatal.
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from protocol.auth import MAX_NONCE_BYTES, MIN_NONCE_BYTES, PROOF_BYTES
@@ -33,6 +34,31 @@ KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 }
 
 
+#: How an ``err`` answering a hello names the server's protocol and version: inside its
+#: ``message``, the one field where peers that decode ``err`` by its original exact key set
+#: (``t``, ``id``, ``code``, ``message``: every DECface release before the optional keys) find
+#: it too.  Sent so; the optional ``protocol``/``version`` keys are only read (see the README).
+_SERVER_PHRASE = re.compile(r"the server speaks '([^']*)' version (-?\d+)")
+
+
+def server_phrase(protocol: str, version: int) -> str:
+    """The phrase naming the server's protocol in a hello's ``BadMatch`` message."""
+    return f"the server speaks '{protocol}' version {version}"
+
+
+def server_named_in(message: str) -> tuple[str, int] | None:
+    """The server's (protocol, version) that a hello's ``BadMatch`` message names, or None."""
+    match = _SERVER_PHRASE.search(message)
+    return (match.group(1), int(match.group(2))) if match else None
+
+
+def _error_message(event: ErrorReply) -> str:
+    """``event``'s message, naming ``event.server`` in :func:`server_phrase` if it does not."""
+    if event.server is None or server_named_in(event.message) == event.server:
+        return event.message
+    return f"{event.message} ({server_phrase(*event.server)})"
+
+
 def to_wire(event: Any) -> dict[str, Any]:
     """The message map for ``event`` (fields are checked by :func:`from_wire` on the way in)."""
     if isinstance(event, Request):
@@ -41,10 +67,8 @@ def to_wire(event: Any) -> dict[str, Any]:
         return {"t": "rep", "id": event.id, "result": event.result}
     if isinstance(event, ErrorReply):
         code = event.code.value if isinstance(event.code, ErrorCode) else str(event.code)
-        out: dict[str, Any] = {"t": "err", "id": event.id, "code": code, "message": event.message}
-        if event.server is not None:
-            out["protocol"], out["version"] = event.server
-        return out
+        # event.server travels in the message (see _SERVER_PHRASE), not as keys of its own
+        return {"t": "err", "id": event.id, "code": code, "message": _error_message(event)}
     if isinstance(event, Event):
         return {"t": "evt", "name": event.name, "body": event.body}
     if isinstance(event, Hello):
@@ -158,12 +182,15 @@ def from_wire(msg: dict[str, Any]) -> Message:
         code = msg["code"]
         if type(code) is not str or code not in ERROR_CODE_VALUES:
             raise _fail(f"err.code {code!r:.40} is not a known error code")
+        message = _name(msg, "message", MAX_MESSAGE_LEN)
         server = None
-        if "protocol" in msg or "version" in msg:
+        if "protocol" in msg or "version" in msg:  # as peers of one release sent it
             if not ("protocol" in msg and "version" in msg):
                 raise _fail("err.protocol and err.version come together")
             server = (_name(msg, "protocol"), _int(msg, "version"))
-        return ErrorReply(eid, ErrorCode(code), _name(msg, "message", MAX_MESSAGE_LEN), server)
+        elif code == ErrorCode.BadMatch and eid is None:
+            server = server_named_in(message)
+        return ErrorReply(eid, ErrorCode(code), message, server)
     if kind == "evt":
         return Event(_name(msg, "name"), _map(msg, "body"))
     if kind == "hello":

@@ -115,7 +115,8 @@ def test_protocol_mismatch_is_bad_match_then_server_may_answer(hello: dict) -> N
     client.send(Hello(PROTO, 1, "c"))
     client.receive_data(data)
     ev = client.next_event()
-    assert ev == ErrorReply(None, ErrorCode.BadMatch, exc.message)
+    # the message names the server's protocol: the client end reads it back as ``server``
+    assert ev == ErrorReply(None, ErrorCode.BadMatch, exc.message, exc.server)
     assert client.state is State.CLOSED
     assert isinstance(client.next_event(), ConnectionClosed)
 
@@ -210,7 +211,8 @@ def test_a_mismatch_names_the_server_protocol() -> None:
         ErrorCode.BadMatch,
     )
     assert exc.server == ("decface-audio", 2)
-    # the server's answer carries it as fields, and the client end learns it from them
+    # the server's answer carries it (in the message, where older peers read it too), and the
+    # client end learns it
     client = Connection(Role.CLIENT, protocol="decface-tts", version=2)
     client.send(Hello("decface-tts", 2, "c"))
     client.receive_data(server.send(ErrorReply(None, exc.code, exc.message, exc.server)))
