@@ -351,6 +351,37 @@ async def _watch_audio(
         log.debug("audio event watch ended: %s", exc)
 
 
+async def _show_frames(
+    loop: FaceLoop,
+    say: Callable[[str], None],
+    done: Callable[[int], bool],
+    shown: Callable[[], None],
+) -> None:
+    """Show frames until ``done(device time)``; ``shown()`` after each.  A lost device (the
+    server reopening it, ``BadDevice``) keeps the last face up, is said once and asked again;
+    a lost connection is raised (AudioConnectionError: the caller follows the server back)."""
+    unavailable: str | None = None
+    while True:
+        try:
+            now = await loop.frame()
+        except AudioConnectionError:
+            raise
+        except AudioServerError as exc:
+            if exc.code != ErrorCode.BadDevice:
+                raise
+            if unavailable is None:
+                unavailable = exc.message
+                say(f"the audio device is unavailable ({exc.message}); waiting for it")
+            await trio.sleep(DEVICE_RETRY_S)
+            continue
+        if unavailable is not None:
+            unavailable = None
+            say("the audio device is back; the face follows its clock again")
+        shown()
+        if done(now):
+            return
+
+
 def _print_status(line: str) -> None:
     print(f"decface face: {line}", file=sys.stderr, flush=True)
 
@@ -413,58 +444,36 @@ async def run_face(
                     nursery.start_soon(speak_stdin, link, stdin_done)
                 started = False
 
+                def shown() -> None:
+                    nonlocal started
+                    if not started:
+                        started = True
+                        task_status.started(loop)
+
+                def done(now: int) -> bool:
+                    if end_at is not None:
+                        return now >= end_at
+                    return (
+                        config.speak_stdin
+                        and stdin_done.is_set()
+                        and not config.stay
+                        and all(tr.end + rate // 2 < now for tr in loop.timeline.tracks())
+                    )
+
                 async def frames(conn: tuple[AudioClient, TimeReading]) -> None:
                     """The frame loop over one audio server connection (a new one: its clock
                     starts afresh, the loop follows it)."""
-                    nonlocal end_at, started
+                    nonlocal end_at
                     audio, reading = conn
                     if audio is not loop.audio:
                         assert loop.reading is not None
                         if end_at is not None:
                             end_at = reading.time + max(0, end_at - loop.reading.time)
                         loop.rebase(audio, reading)
-                    unavailable: str | None = None
                     with collapse_single():
                         async with trio.open_nursery() as watch:
                             watch.start_soon(_watch_audio, audio, config.device, rate, say)
-                            while True:
-                                try:
-                                    now = await loop.frame()
-                                except AudioConnectionError:
-                                    raise  # the link is lost: stay_connected follows it back
-                                except AudioServerError as exc:
-                                    if exc.code != ErrorCode.BadDevice:
-                                        raise
-                                    # the device is lost (the server is reopening it): keep
-                                    # the last face up, say so once, and ask again
-                                    if unavailable is None:
-                                        unavailable = exc.message
-                                        say(
-                                            f"the audio device is unavailable ({exc.message}); "
-                                            "waiting for it"
-                                        )
-                                    await trio.sleep(DEVICE_RETRY_S)
-                                    continue
-                                if unavailable is not None:
-                                    unavailable = None
-                                    say(
-                                        "the audio device is back; the face follows its clock again"
-                                    )
-                                if not started and loop.stats.frames:
-                                    started = True
-                                    task_status.started(loop)
-                                if end_at is not None and now >= end_at:
-                                    break
-                                if (
-                                    config.speak_stdin
-                                    and stdin_done.is_set()
-                                    and not config.stay
-                                    and end_at is None
-                                    and all(
-                                        tr.end + rate // 2 < now for tr in loop.timeline.tracks()
-                                    )
-                                ):
-                                    break
+                            await _show_frames(loop, say, done, shown)
                             watch.cancel_scope.cancel()
                     nursery.cancel_scope.cancel()  # the face is done: not a lost link
                     await trio.sleep_forever()
