@@ -102,6 +102,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Handle ``decface batch``."""
     # here: the batch modules load dask, the renderer and the synthesizer's tables
+    from facesynth.batch.linetime import TimeSplit
     from facesynth.batch.manifest import Defaults, ManifestError, read_manifest
     from facesynth.batch.progress import Progress
     from facesynth.batch.run import NOT_RUN, ClusterError, ClusterOptions, run_batch
@@ -159,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
         + f" ({args.output / 'results.csv'}); workers ready in {summary.startup_s:.2f} s, "
         f"lines run in {summary.run_s:.2f} s ({rate:.2f} lines/s)"
     )
+    if summary.line_times:
+        say(TimeSplit.of(summary.line_times).describe())
     if summary.interrupted:
         say("interrupted: the lines written are kept; run the same command again to finish")
         return 130

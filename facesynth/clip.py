@@ -52,6 +52,9 @@ class ClipOptions:
     tail_s: float = 0.0
     #: the face's mesh file (None: the shipped face)
     face: Path | None = None
+    #: threads of the MP4 encoder (:class:`~facesynth.video.Mp4Writer`): 0 as many as it
+    #: picks for this machine, 1 the rendering thread alone (one clip per core, a batch)
+    encoder_threads: int = 0
 
 
 @dataclass
@@ -301,7 +304,12 @@ def _write_clip(
             for clip in targets.clips:
                 folder = clip.suffix == "" or str(clip).endswith("/")
                 writers.append(
-                    open_writer(outputs.path(clip, folder=folder), options.size, options.fps)
+                    open_writer(
+                        outputs.path(clip, folder=folder),
+                        options.size,
+                        options.fps,
+                        options.encoder_threads,
+                    )
                 )
             t0 = time.perf_counter()
             for k, t in enumerate(times):

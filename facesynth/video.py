@@ -37,13 +37,26 @@ def _check_frame(frame: np.ndarray, size: tuple[int, int]) -> None:
         )
 
 
-class Mp4Writer:
-    """H.264 (yuv420p, CRF 18) video with AAC audio; the audio is added when the clip is closed."""
+def _check_threads(encoder_threads: int) -> None:
+    if encoder_threads < 0:
+        raise ValueError(f"encoder_threads must be 0 (auto) or more, got {encoder_threads}")
 
-    def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
+
+class Mp4Writer:
+    """H.264 (yuv420p, CRF 18) video with AAC audio; the audio is added when the clip is closed.
+
+    ``encoder_threads``: 0 lets x264 pick from the machine's cores (a frame split into slices
+    encoded side by side, the caller waiting for them: one clip made faster), 1 encodes in the
+    calling thread alone (the least CPU per frame; for many clips made side by side, one per
+    core, where slice threads only contend with the other clips for the same cores)."""
+
+    def __init__(
+        self, path: Path, size: tuple[int, int], fps: float, encoder_threads: int = 0
+    ) -> None:
         w, h = size
         if w % 2 or h % 2:
             raise ValueError(f"MP4 (yuv420p) needs an even width and height, got {w}x{h}")
+        _check_threads(encoder_threads)
         self.size = size
         self._container = av.open(str(path), mode="w")
         rate = Fraction(fps).limit_denominator(1001)
@@ -51,6 +64,7 @@ class Mp4Writer:
         self._video.width, self._video.height = w, h
         self._video.pix_fmt = "yuv420p"
         self._video.options = {"crf": "18", "preset": "veryfast"}
+        self._video.codec_context.thread_count = encoder_threads
         self._audio = self._container.add_stream("aac", rate=MP4_AUDIO_RATE_HZ)
         self._audio.layout = "mono"
 
@@ -111,12 +125,16 @@ class PngFolderWriter:
         """Nothing is buffered; PNG frames carry no audio (use ``--wav``)."""
 
 
-def open_writer(path: Path, size: tuple[int, int], fps: float) -> FrameWriter:
+def open_writer(
+    path: Path, size: tuple[int, int], fps: float, encoder_threads: int = 0
+) -> FrameWriter:
     """A writer chosen by ``path``'s suffix: ``.mp4``/``.mov``/``.mkv``, ``.gif``, or no suffix
-    (or a trailing slash) for a PNG frame folder."""
+    (or a trailing slash) for a PNG frame folder; ``encoder_threads`` as :class:`Mp4Writer`
+    takes it (the other formats encode in the calling thread)."""
+    _check_threads(encoder_threads)
     suffix = path.suffix.lower()
     if suffix in (".mp4", ".mov", ".mkv", ".m4v"):
-        return Mp4Writer(path, size, fps)
+        return Mp4Writer(path, size, fps, encoder_threads)
     if suffix == ".gif":
         return GifWriter(path, size, fps)
     if suffix == "" or str(path).endswith("/"):

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from facesynth.batch.jobs import Gatherer, InputError, Job
+from facesynth.batch.linetime import LineTime
 from facesynth.batch.manifest import Line
 from facesynth.batch.progress import Progress
 from facesynth.batch.results import Journal, Row, can_skip, write_results
@@ -59,6 +60,8 @@ class Summary:
     workers: int = 0
     interrupted: bool = False
     worker_pids: set[int] = field(default_factory=set)
+    #: where each line's seconds went on its worker (the lines a worker ran, in no order)
+    line_times: list[LineTime] = field(default_factory=list)
 
     def count(self, status: str) -> int:
         """Rows with ``status``."""
@@ -251,6 +254,8 @@ def _run_jobs(
                 row = Row(job.id, "error", error=_cluster_reason(exc), digest=job.digest)
             else:
                 summary.worker_pids.add(outcome.worker_pid)
+                if outcome.time is not None:
+                    summary.line_times.append(outcome.time)
             with _ctrl_c_deferred():  # the files on disk and the line's row agree
                 if row is None:
                     row = _written(folder, job, outcome)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import atexit
 import os
 import tempfile
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,10 +22,15 @@ from typing import Any
 from distributed import WorkerPlugin
 
 from facesynth.batch.jobs import FaceFiles, Job
+from facesynth.batch.linetime import LineTime, Stopwatch
 from facesynth.batch.manifest import OUTPUT_SUFFIX, TIMELINE_FORMAT
 
 #: Clips among the outputs (the others are the WAV and the timelines).
 CLIP_OUTPUTS = ("mp4", "gif")
+#: Threads of a line's MP4 encoder: one, the line's own.  A worker is one thread and the
+#: cluster runs one worker per core; x264's slice threads would only take the other workers'
+#: cores (and wake each other for every frame), for more CPU per line, not more lines.
+ENCODER_THREADS = 1
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,8 @@ class Outcome:
     error: str = ""
     warnings: tuple[str, ...] = ()
     worker_pid: int = 0
+    #: where the line's seconds went on its worker
+    time: LineTime | None = None
 
 
 class _Faces:
@@ -113,7 +119,7 @@ def warm_up() -> None:
 
     tts.preload()
     with tempfile.TemporaryDirectory(prefix="decface-batch-warm-") as tmp:
-        render_clip("Ready.", Path(tmp) / "warm.mp4", ClipOptions())
+        render_clip("Ready.", Path(tmp) / "warm.mp4", ClipOptions(encoder_threads=ENCODER_THREADS))
 
 
 class BatchWorkerPlugin(WorkerPlugin):
@@ -141,27 +147,31 @@ def run_job(job: Job, face: FaceFiles | None = None) -> Outcome:
     any failure of the line — an unknown voice, an unreadable recording, a photo without a
     detectable face — comes back as a failed :class:`Outcome` naming the reason, never as an
     exception that would stop the batch."""
-    started = time.perf_counter()
+    watch = Stopwatch()
     try:
         files, warnings = _render(job, face)
     except Exception as exc:  # noqa: BLE001  (one line's failure is its row's error, never the batch's)
+        spent = watch.stop()
         reason = str(exc) or type(exc).__name__
         return Outcome(
             job.id,
             job.digest,
             False,
-            time.perf_counter() - started,
+            spent.wall_s,
             error=reason,
             worker_pid=os.getpid(),
+            time=spent,
         )
+    spent = watch.stop()
     return Outcome(
         job.id,
         job.digest,
         True,
-        time.perf_counter() - started,
+        spent.wall_s,
         files=files,
         warnings=tuple(warnings),
         worker_pid=os.getpid(),
+        time=spent,
     )
 
 
@@ -171,7 +181,14 @@ def _render(job: Job, face: FaceFiles | None) -> tuple[dict[str, bytes], list[st
     if (face is None) != (job.face is None) or (face and face.digest != job.face):
         raise ValueError("the line's face did not arrive with it")
     mesh = FACES.mesh(face) if face is not None else None
-    options = ClipOptions(voice=job.voice, rate_wpm=job.rate, fps=job.fps, size=job.size, face=mesh)
+    options = ClipOptions(
+        voice=job.voice,
+        rate_wpm=job.rate,
+        fps=job.fps,
+        size=job.size,
+        face=mesh,
+        encoder_threads=ENCODER_THREADS,
+    )
     with tempfile.TemporaryDirectory(prefix="decface-batch-line-") as tmp:
         folder = Path(tmp)
         paths = {o: folder / (job.id + OUTPUT_SUFFIX[o]) for o in job.outputs}

@@ -120,3 +120,28 @@ def test_frame_times_cover_the_audio():
     assert len(t) == 61 and t[0] == 0 and t[30] == RATE
     with pytest.raises(ValueError):
         frame_times(100, RATE, 0)
+
+
+def _x264_setting(path, name):
+    """A setting x264 wrote into the clip's bitstream (its options SEI)."""
+    import re
+
+    found = re.search(rb"\b" + name.encode() + rb"=(\d+)", path.read_bytes())
+    assert found, f"no {name} in {path}"
+    return int(found.group(1))
+
+
+def test_an_mp4_can_be_encoded_in_the_callers_thread_alone(tmp_path):
+    path = tmp_path / "one.mp4"
+    writer = open_writer(path, (512, 320), 30, encoder_threads=1)
+    for frame in _frames(5, (512, 320)):
+        writer.write(frame)
+    writer.close()
+    assert _x264_setting(path, "threads") == 1
+    assert _x264_setting(path, "sliced_threads") == 0
+    assert _x264_setting(path, "lookahead_threads") == 1
+
+
+def test_encoder_threads_must_be_a_count(tmp_path):
+    with pytest.raises(ValueError, match="encoder_threads"):
+        open_writer(tmp_path / "bad.mp4", (64, 48), 30, encoder_threads=-1)
