@@ -161,7 +161,11 @@ def run(args: argparse.Namespace) -> int:
         f"lines run in {summary.run_s:.2f} s ({rate:.2f} lines/s)"
     )
     if summary.line_times:
-        say(TimeSplit.of(summary.line_times).describe())
+        where = "with the scheduler in it" if args.scheduler is None else "the client alone"
+        say(
+            TimeSplit.of(summary.line_times).describe()
+            + f"; this process ({where}) {summary.driver_cpu_s / len(summary.line_times):.3f}"
+        )
     if summary.interrupted:
         say("interrupted: the lines written are kept; run the same command again to finish")
         return 130

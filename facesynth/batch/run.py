@@ -39,6 +39,23 @@ from facesynth.outputs import Outputs
 ALLOWED_FAILURES = 3
 #: The error of a line an interrupted batch did not finish.
 NOT_RUN = "not run: the batch was interrupted"
+#: dask settings of the local cluster (its scheduler, nannies and workers): its monitoring at
+#: a pace for lines that take a fraction of a second, not milliseconds.  By default each
+#: worker samples its running thread's stack every 10 ms (the dashboard's profile; no
+#: dashboard here), checks its event loop every 20 ms, its memory every 100 ms and the
+#: system every 500 ms, and the scheduler rebalances queued work: 4 % of a core per worker
+#: and 6 % in this process with nothing to do, the first two taking the interpreter lock from
+#: the line's thread each time.  At these settings, 0.4 % and 1.4 %; a worker's memory is
+#: still watched (limits, restarts) every second.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    # every line is queued on the scheduler and goes to the first worker free (one thread
+    # each): there is nothing to steal
+    "distributed.scheduler.work-stealing": False,
+}
 
 
 @dataclass(frozen=True)
@@ -62,6 +79,9 @@ class Summary:
     worker_pids: set[int] = field(default_factory=set)
     #: where each line's seconds went on its worker (the lines a worker ran, in no order)
     line_times: list[LineTime] = field(default_factory=list)
+    #: CPU seconds this process used while the lines ran (the local cluster's scheduler and
+    #: nannies run in it too)
+    driver_cpu_s: float = 0.0
 
     def count(self, status: str) -> int:
         """Rows with ``status``."""
@@ -120,7 +140,8 @@ def _start(options: ClusterOptions) -> tuple[Any, Any]:
                 {
                     "distributed.nanny.pre-spawn-environ": {
                         k: v for k, v in environ.items() if k != "MALLOC_TRIM_THRESHOLD_"
-                    }
+                    },
+                    **LOCAL_CLUSTER_CONFIG,
                 }
             )
             cluster = LocalCluster(
@@ -217,11 +238,12 @@ def _run_jobs(
     from facesynth.batch.worker import Outcome, carry, run_job
 
     t0 = t1 = time.perf_counter()
+    cpu1 = 0.0
     client, cluster = _start(options)
     futures: list[Any] = []
     try:
         summary.workers = len(client.scheduler_info(n_workers=-1)["workers"])
-        t1 = time.perf_counter()
+        t1, cpu1 = time.perf_counter(), time.process_time()
         summary.startup_s = t1 - t0
         log(
             f"{summary.workers} worker{'s' if summary.workers != 1 else ''} ready in "
@@ -267,6 +289,7 @@ def _run_jobs(
                 progress.update(len(decided), failed)
     finally:
         summary.run_s = time.perf_counter() - t1 if summary.startup_s else 0.0
+        summary.driver_cpu_s = time.process_time() - cpu1 if summary.startup_s else 0.0
         for future in futures:
             if not future.done():
                 future.cancel()

@@ -25,3 +25,16 @@ def test_a_line_is_encoded_in_its_own_thread_and_its_time_accounted(tmp_path):
     assert spent is not None and spent.wall_s == outcome.seconds > 0
     assert 0 < spent.on_core_s <= spent.wall_s + 0.01
     assert spent.process_cpu_s >= spent.on_core_s - 0.01
+
+
+def test_the_local_clusters_settings_are_settings_dask_has():
+    """A misspelt key would be set and never read: each must be one of dask's own."""
+    import dask
+    import distributed  # noqa: F401  (loads distributed's defaults into dask's config)
+
+    from facesynth.batch.run import LOCAL_CLUSTER_CONFIG
+
+    for key, value in LOCAL_CLUSTER_CONFIG.items():
+        default = dask.config.get(key)
+        assert type(default) is type(value), (key, default, value)
+        assert default != value, f"{key} is dask's default already"
