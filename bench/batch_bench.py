@@ -21,8 +21,23 @@ scheduler's overhead per line: workers × the lines phase − the seconds the wo
 rendering (``results.csv``), divided by the lines — the time a worker was not rendering, which
 covers the scheduling, the trip of each task and its files, and the driver's writing; and the
 CPU seconds each command used (its processes' user + system time) per line and over its wall
-time, the cores it actually got.  On a machine that other work shares, the CPU left to the
-batch varies: quote the figures with the load average this prints.
+time, the cores it actually got.
+
+Where a batch line's time went on its worker (``decface batch`` measures it per line: the
+line's thread on a core, waiting for a core, and blocked — neither, which is what something
+serial would show — and the CPU of the worker's process and of the driver): from these, the
+CPU a line costs while the lines run (lines per CPU-second) and what the lines phase would
+run at on an otherwise idle machine — each worker's lines back to back at their CPU and
+blocked time, no faster than the cores allow for the CPU they cost — a projection, printed as
+one, beside the measured rate.
+
+On a machine that other work shares, the CPU left to the batch varies: quote the figures with
+the load average this prints.  And where the kernel groups processes by session
+(``sched_autogroup_enabled``, most desktop and many server kernels), it shares the cores
+between the busy *sessions* first: a batch's processes together get one session's share
+however many workers it has, so two workers run no faster than one while any other session is
+busy.  The bench probes the share its own session gets (a spinning process per core for a
+second, before and after the runs): below 2 cores on 2, the 1.8x target cannot be met there.
 """
 
 from __future__ import annotations
@@ -58,6 +73,12 @@ PHRASES = (
     "Take this key.",
 )
 SUMMARY = re.compile(r"workers ready in ([\d.]+) s, lines run in ([\d.]+) s")
+SPLIT = re.compile(
+    r"a line took ([\d.]+) s on its worker: ([\d.]+) s on a core"
+    r"(?:, ([\d.]+) s waiting for a core, ([\d.]+) s blocked)?"
+    r"; the worker used ([\d.]+) CPU s per line; this process \([^)]*\) ([\d.]+)"
+)
+AUTOGROUP = Path("/proc/sys/kernel/sched_autogroup_enabled")
 
 
 @dataclass
@@ -73,6 +94,14 @@ class Run:
     render_s: float = 0.0
     #: CPU seconds the command and its processes used (user + system)
     cpu_s: float = 0.0
+    #: per line, on its worker: wall, its thread on a core, waiting for one, blocked; the
+    #: worker process's CPU; the driver's CPU while the lines ran
+    line_s: float = 0.0
+    on_core_s: float = 0.0
+    waiting_s: float = 0.0
+    blocked_s: float = 0.0
+    worker_cpu_s: float = 0.0
+    driver_cpu_s: float = 0.0
 
     @property
     def rate(self) -> float:
@@ -88,6 +117,18 @@ class Run:
     def cores(self) -> float:
         """Cores the run had on average (its CPU seconds over its wall seconds)."""
         return self.cpu_s / self.wall_s
+
+    @property
+    def line_cpu_s(self) -> float:
+        """CPU seconds a line costs while the lines run: its worker's and the driver's."""
+        return self.worker_cpu_s + self.driver_cpu_s
+
+    def idle_rate(self, cores: int) -> float:
+        """Lines/s of the lines phase projected for an otherwise idle machine of ``cores``:
+        each worker runs its lines back to back at their thread's CPU and blocked time, and
+        all of them together no faster than the cores give the CPU a line costs."""
+        per_worker = 1.0 / (self.on_core_s + self.blocked_s)
+        return min(self.workers * per_worker, cores / self.line_cpu_s)
 
     @property
     def overhead_ms(self) -> float:
@@ -113,6 +154,36 @@ def children_cpu_s() -> float:
     """CPU seconds used so far by this process's children that have ended (and theirs)."""
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
+
+
+def _spin(seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
+
+
+def session_cores(seconds: float = 1.0) -> float:
+    """Cores this process's session gets now: a spinning process per core for ``seconds``,
+    their CPU time over the wall time (the share the kernel gives a busy session)."""
+    import multiprocessing
+
+    n = os.cpu_count() or 1
+    ctx = multiprocessing.get_context("fork")
+    t, cpu = time.perf_counter(), children_cpu_s()
+    procs = [ctx.Process(target=_spin, args=(seconds,)) for _ in range(n)]
+    for proc in procs:
+        proc.start()
+    for proc in procs:
+        proc.join()
+    return (children_cpu_s() - cpu) / (time.perf_counter() - t)
+
+
+def autogroup() -> bool:
+    """Whether the kernel shares the cores between sessions first (autogroup)."""
+    try:
+        return AUTOGROUP.read_text().strip() == "1"
+    except OSError:
+        return False
 
 
 def shell_loop(rows: list[tuple[str, str]], folder: Path) -> Run:
@@ -146,7 +217,8 @@ def batch(manifest: Path, folder: Path, workers: int, lines: int) -> Run:
     if done.returncode != 0:
         raise SystemExit(f"decface batch --workers {workers} failed:\n{done.stderr}")
     found = SUMMARY.search(done.stderr)
-    if not found:
+    split = SPLIT.search(done.stderr)
+    if not found or not split:
         raise SystemExit(f"no summary from decface batch:\n{done.stderr}")
     with (folder / "results.csv").open(newline="") as f:
         rows = list(csv.DictReader(f))
@@ -161,6 +233,12 @@ def batch(manifest: Path, folder: Path, workers: int, lines: int) -> Run:
         lines_s=float(found.group(2)),
         render_s=sum(float(r["seconds"]) for r in rows),
         cpu_s=cpu,
+        line_s=float(split.group(1)),
+        on_core_s=float(split.group(2)),
+        waiting_s=float(split.group(3) or 0.0),
+        blocked_s=float(split.group(4) or 0.0),
+        worker_cpu_s=float(split.group(5)),
+        driver_cpu_s=float(split.group(6)),
     )
 
 
@@ -193,9 +271,17 @@ def main() -> int:
     try:
         rows = write_manifest(work / "lines.csv", n)
         load = os.getloadavg()
+        cores = os.cpu_count() or 1
+        share = session_cores()
         print(
-            f"{n} lines of {len(PHRASES)} short phrases; {os.cpu_count()} cores; "
-            f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}",
+            f"{n} lines of {len(PHRASES)} short phrases; {cores} cores; "
+            f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; this session gets "
+            f"{share:.2f} cores now"
+            + (
+                " (the kernel shares cores between sessions first: autogroup)"
+                if autogroup()
+                else ""
+            ),
             flush=True,
         )
         runs = [shell_loop(rows[:loop_n], work / "loop")]
@@ -224,6 +310,23 @@ def main() -> int:
             f"cores the runs got (CPU s / wall s): {one.cores:.2f} with 1 worker, "
             f"{two.cores:.2f} with 2; CPU s per line {one.cpu_s / n:.2f} and {two.cpu_s / n:.2f}"
         )
+        print(
+            "\nper line on its worker, ms: wall = its thread on a core + waiting for a core + "
+            "blocked; the CPU a line costs (worker process + driver); lines per CPU-second"
+        )
+        for r in (one, two):
+            print(
+                f"  --workers {r.workers}: {1e3 * r.line_s:4.0f} = {1e3 * r.on_core_s:4.0f} + "
+                f"{1e3 * r.waiting_s:4.0f} + {1e3 * r.blocked_s:3.0f} blocked; CPU "
+                f"{1e3 * r.worker_cpu_s:4.0f} + {1e3 * r.driver_cpu_s:3.0f} = "
+                f"{1e3 * r.line_cpu_s:4.0f}; {1 / r.line_cpu_s:.2f} lines per CPU-second"
+            )
+        idle1, idle2 = one.idle_rate(cores), two.idle_rate(cores)
+        print(
+            f"projected for an otherwise idle {cores}-core machine (not measured): "
+            f"{idle1:.2f} and {idle2:.2f} lines/s once ready, --workers 2 / --workers 1 "
+            f"{idle2 / idle1:.2f}x"
+        )
         print(f"decface batch --workers 2 / shell loop: {two.rate / loop.rate:.1f}x (target >= 5x)")
         print(
             f"scheduler overhead per line: {one.overhead_ms:.1f} ms (1 worker), "
@@ -236,7 +339,11 @@ def main() -> int:
             f"{sum(p.stat().st_size for p in clips) / len(clips) / 1e3:.0f} kB back (its MP4)"
         )
         load = os.getloadavg()
-        print(f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+        print(
+            f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; this session "
+            f"gets {session_cores():.2f} cores of {cores} now (below {cores}: the machine is "
+            "not idle and the wall-clock ratios measure its other work too)"
+        )
     finally:
         if args.keep is None:
             shutil.rmtree(work, ignore_errors=True)
