@@ -42,6 +42,25 @@ apt_install() {
   fi
 }
 die() { echo "setup: $*" >&2; exit 1; }
+# numba compiles the synthesizer's and the renderer's loops the first time they run (25-45 s
+# on a loaded 2-core machine) and caches the machine code: beside the modules, in the user's
+# ~/.cache/numba where that folder is read-only, or in NUMBA_CACHE_DIR.  Compile them now, then
+# check from another folder, in a new process, that the cache is found, so that a user's first
+# `decface render` or `decface batch` does not wait.
+warm() {
+  local py=$1
+  echo "setup: compiling the synthesizer and the renderer (numba; once, up to a minute)" >&2
+  "$py" -m facesynth.warmup
+  if ! (cd / && "$py" -m facesynth.warmup --check); then
+    echo "setup: warning: each new process will compile the renderer again (see above)" >&2
+  fi
+  # root through sudo: the user who asked cannot write root's cache folders, so numba uses
+  # theirs (~/.cache/numba); fill it too
+  if [ "$(id -u)" = 0 ] && [ -n "${SUDO_USER:-}" ] && [ "$SUDO_USER" != root ]; then
+    (cd / && sudo -u "$SUDO_USER" -H "$py" -m facesynth.warmup) \
+      || echo "setup: warning: could not warm $SUDO_USER's numba cache" >&2
+  fi
+}
 
 if ! command -v "$PY" >/dev/null; then
   [ -z "${PYTHON:-}" ] || die "PYTHON=$PYTHON is not a command"
@@ -72,6 +91,7 @@ print(int(not venv and os.path.exists(marker)))')
 if [ -z "${DECFACE_VENV:-}" ] && [ "$managed" = 0 ] && $PY -m pip --version >/dev/null 2>&1; then
   $PY -m pip install -q -e "$extras"
   $PY -c 'import sys; print(sys.executable)' > .venv-python
+  warm "$($PY -c 'import sys; print(sys.executable)')"
   exit 0
 fi
 
@@ -98,6 +118,7 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install -q -e "$extras"
 echo "$PWD/.venv/bin/python" > .venv-python
+warm "$PWD/.venv/bin/python"
 bindir=/usr/local/bin
 if [ ! -w "$bindir" ] && [ -z "$SUDO" ]; then bindir="$HOME/.local/bin"; mkdir -p "$bindir"; fi
 $SUDO ln -sf "$PWD/.venv/bin/decface" "$bindir/decface"

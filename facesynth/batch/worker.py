@@ -111,17 +111,6 @@ def keep_frames_on_the_heap() -> bool:
     )
 
 
-def warm_up() -> None:
-    """Load and compile what every line uses: the lexicon, the voices, the synthesizer, the
-    shipped face and the renderer, and the encoders (a short clip rendered and thrown away)."""
-    from facesynth.clip import ClipOptions, render_clip
-    from ttsd import api as tts
-
-    tts.preload()
-    with tempfile.TemporaryDirectory(prefix="decface-batch-warm-") as tmp:
-        render_clip("Ready.", Path(tmp) / "warm.mp4", ClipOptions(encoder_threads=ENCODER_THREADS))
-
-
 class BatchWorkerPlugin(WorkerPlugin):
     """Readies a dask worker for batch lines once, as it joins the cluster."""
 
@@ -129,10 +118,12 @@ class BatchWorkerPlugin(WorkerPlugin):
 
     def setup(self, worker: Any) -> None:
         """Tune the worker's allocator (:func:`keep_frames_on_the_heap`) and run
-        :func:`warm_up` in its process."""
+        :func:`~facesynth.warmup.warm_up` in its process."""
+        from facesynth.warmup import warm_up
+
         if "MALLOC_TRIM_THRESHOLD_" in os.environ:
             keep_frames_on_the_heap()
-        warm_up()
+        warm_up(encoder_threads=ENCODER_THREADS)
 
 
 def carry(face: FaceFiles) -> FaceFiles:
