@@ -125,10 +125,14 @@ class Run:
 
     def idle_rate(self, cores: int) -> float:
         """Lines/s of the lines phase projected for an otherwise idle machine of ``cores``:
-        each worker runs its lines back to back at their thread's CPU and blocked time, and
-        all of them together no faster than the cores give the CPU a line costs."""
-        per_worker = 1.0 / (self.on_core_s + self.blocked_s)
-        return min(self.workers * per_worker, cores / self.line_cpu_s)
+        each worker runs its lines back to back, a line taking its thread's CPU and blocked
+        time; all of them together no faster than the cores give the CPU a line costs — its
+        thread's, and the rest of its worker's and the driver's (their monitoring, paid per
+        second more than per line: scaled from the line's measured wall time to that)."""
+        busy = self.on_core_s + self.blocked_s
+        rest = self.line_cpu_s - self.on_core_s
+        idle_cpu = self.on_core_s + rest * min(1.0, busy / self.line_s)
+        return min(self.workers / busy, cores / idle_cpu)
 
     @property
     def overhead_ms(self) -> float:
