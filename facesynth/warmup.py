@@ -66,10 +66,12 @@ class CacheReport:
 
     def describe(self) -> str:
         """One line for a person."""
-        where = ", ".join(sorted(self.folders)) or "nowhere"
-        text = f"{len(self.loaded)} compiled functions loaded from numba's cache ({where})"
+        where = ", ".join(sorted(self.folders)) or "none used"
+        text = f"numba's cache ({where}): {len(self.loaded)} compiled functions loaded from it"
         if self.compiled:
-            text += f"; {len(self.compiled)} compiled now: {', '.join(sorted(self.compiled))}"
+            text += f"; {len(self.compiled)} compiled now and written to it: " + ", ".join(
+                sorted(self.compiled)
+            )
         return text
 
 

@@ -31,12 +31,13 @@ def test_a_new_process_elsewhere_loads_every_compiled_function_from_the_cache(tm
     cache = os.environ.get("NUMBA_CACHE_DIR") or "__pycache__"
     assert f"{cache}" in done.stderr or ".cache/numba" in done.stderr
     # the texture mapper and the synthesizer's loop are among them
-    count = int(done.stderr.split("s; ")[1].split()[0])
+    count = int(done.stderr.split("): ")[1].split()[0])
     assert count >= 4, done.stderr
 
 
 def test_the_report_names_what_was_compiled():
     report = CacheReport(loaded=["a.f"], compiled=["b.g"], folders={"/c"})
     assert report.describe() == (
-        "1 compiled functions loaded from numba's cache (/c); 1 compiled now: b.g"
+        "numba's cache (/c): 1 compiled functions loaded from it; "
+        "1 compiled now and written to it: b.g"
     )
