@@ -24,9 +24,10 @@ if [ "${1:-}" = "--test" ]; then
   # the engine tests speak with (decface ttsd --engine, decface render --engine); git lists
   # the tracked files for the repository test; chromium is the browser the web page's tests
   # drive (through Playwright, which downloads no browser of its own); iproute2 makes the
-  # network namespace a "remote" page is played from.
+  # network namespace a "remote" page is played from; nodejs runs the web page's own modules
+  # against the Python that feeds them.
   pkgs="$pkgs pulseaudio pulseaudio-utils libasound2-plugins xvfb xauth xdotool espeak-ng flite git"
-  pkgs="$pkgs chromium iproute2"
+  pkgs="$pkgs chromium iproute2 nodejs"
 fi
 PY=${PYTHON:-python3}
 apt_updated=""

@@ -7,17 +7,20 @@
 // AudioContext is the sound device and the device time is read from it (sound.js).
 import { DeviceClock } from "./clock.js";
 import { FaceView, loadMesh } from "./face_view.js";
+import { FrameLog, FrameStats } from "./frame_log.js";
+import { PoseStore } from "./pose_store.js";
 import { BrowserSound, SOUND_MARKER } from "./sound.js";
 
 // A frame drawn in a requestAnimationFrame callback is taken to be on screen one display
 // refresh (at 60 Hz) after the callback's timestamp: the display delay this page assumes.
 export const DISPLAY_DELAY_MS = 1000 / 60;
 const FRAME_LOG_MAX = 100000;
-const POSE_HEADER_DOUBLES = 7;
 const PROTOCOL_CONTEXT = "decface-auth\0";
 
 const $ = (id) => document.getElementById(id);
-const status = (line) => { $("status").textContent = line; };
+// the status line is written only when it changes (a write is a layout)
+let statusLine = null;
+const status = (line) => { if (line !== statusLine) { statusLine = line; $("status").textContent = line; } };
 
 const LOOPBACK = /^(localhost|127\.\d+\.\d+\.\d+|\[::1\])$/;
 const params = new URLSearchParams(location.search);
@@ -29,52 +32,25 @@ let soundInfo = null;
 // but in the worklet, to the AudioContext's rate.
 const DEVICE_RATE = 16000;
 let lastHeard = null; // the device time of the last frame drawn (browser mode)
-let poses = []; // sorted by device time
+const poses = new PoseStore();
 let view = null;
 let ws = null;
 let hello = null;
 let nextId = 1;
 const pending = new Map();
-const frames = [];
+const frames = new FrameLog(FRAME_LOG_MAX);
+// where each frame's time goes (window.decface.frameStats()): the device time, the pose
+// interpolated, the mesh drawn, the frame logged; and "poses", the decoding of pose messages
+// (per frame drawn)
+const STAGES = ["clock", "pose", "draw", "log", "poses"];
+const stats = new FrameStats(STAGES, DISPLAY_DELAY_MS);
 let lastDrawn = null;
 let retryMs = 500;
 let readyResolve;
 const ready = new Promise((resolve) => { readyResolve = resolve; });
 
-function unpackPose(buf) {
-  const h = new Float64Array(buf, 0, POSE_HEADER_DOUBLES);
-  return {
-    time: h[0], utterance: h[1] < 0 ? null : h[1], t0: h[2], local: h[3], rate: h[4],
-    aperture: h[5], blink: h[6], nodes: new Float32Array(buf, POSE_HEADER_DOUBLES * 8),
-  };
-}
-
-function addPose(p) {
-  let lo = 0, hi = poses.length;
-  while (lo < hi) { const mid = (lo + hi) >> 1; if (poses[mid].time < p.time) lo = mid + 1; else hi = mid; }
-  if (lo < poses.length && poses[lo].time === p.time) poses[lo] = p; else poses.splice(lo, 0, p);
-}
-
-function bracket(d) {
-  // the last pose at or before d and the one after it
-  let lo = 0, hi = poses.length;
-  while (lo < hi) { const mid = (lo + hi) >> 1; if (poses[mid].time <= d) lo = mid + 1; else hi = mid; }
-  return [poses[lo - 1] || null, poses[lo] || null];
-}
-
-const mixed = { nodes: null };
-function poseAt(d) {
-  const [a, b] = bracket(d);
-  if (!a && !b) return null;
-  if (!a || !b) return a || b;
-  const s = (d - a.time) / (b.time - a.time);
-  if (!mixed.nodes || mixed.nodes.length !== a.nodes.length) mixed.nodes = new Float32Array(a.nodes.length);
-  for (let i = 0; i < a.nodes.length; i++) mixed.nodes[i] = a.nodes[i] + s * (b.nodes[i] - a.nodes[i]);
-  const near = s < 0.5 ? a : b;
-  return { nodes: mixed.nodes, aperture: a.aperture + s * (b.aperture - a.aperture), utterance: near.utterance, t0: near.t0 };
-}
-
-// The device time (frames) heard at page time ms, and the device's rate; null when unknown.
+// The device time (frames, fractional) heard at page time ms; null when unknown.  Server mode:
+// the clock's offset, estimated at each pong, not here.
 function deviceTimeAt(ms) {
   if (MODE === "browser") {
     let d = sound && sound.running ? sound.heardAt(ms) : null;
@@ -82,31 +58,36 @@ function deviceTimeAt(ms) {
     // the device time never runs back (an underrun stalls the sound: the face holds with it)
     if (lastHeard !== null && d < lastHeard) d = lastHeard;
     lastHeard = d;
-    return [d, sound.rate];
+    return d;
   }
-  return clock.ready ? [clock.deviceTime(ms), clock.rate] : null;
+  return clock.ready ? clock.deviceTime(ms) : null;
 }
 
+const deviceRate = () => (MODE === "browser" ? sound.rate : clock.rate);
+
+// One frame: nothing in it allocates, parses or touches the layout.
 function frame(ts) {
   requestAnimationFrame(frame);
   if (!view) return;
+  const t0 = performance.now();
   const shownMs = ts + DISPLAY_DELAY_MS;
-  const at = deviceTimeAt(shownMs);
-  if (!at) return;
-  const [d, rate] = at;
-  const pose = poseAt(d);
+  const d = deviceTimeAt(shownMs);
+  if (d === null) return;
+  const t1 = performance.now();
+  const pose = poses.at(d);
   if (!pose) return;
+  const t2 = performance.now();
   view.draw(pose.nodes);
+  const t3 = performance.now();
+  const rate = deviceRate();
   const speaking = pose.utterance !== null && d >= pose.t0;
-  frames.push({
-    time_ms: performance.timeOrigin + shownMs,
-    utterance: speaking ? pose.utterance : null,
-    local_s: speaking ? (d - pose.t0) / rate : null,
-    aperture: pose.aperture,
-  });
-  if (frames.length > FRAME_LOG_MAX) frames.splice(0, frames.length - FRAME_LOG_MAX);
+  frames.push(performance.timeOrigin + shownMs, speaking ? pose.utterance : null,
+    speaking ? (d - pose.t0) / rate : null, pose.aperture);
+  poses.prune(d, rate);
+  const t4 = performance.now();
+  stats.add(0, t1 - t0); stats.add(1, t2 - t1); stats.add(2, t3 - t2); stats.add(3, t4 - t3);
+  stats.frame(ts);
   if (lastDrawn === null) { lastDrawn = ts; maybeReady(); }
-  while (poses.length > 2 && poses[1].time < d - rate) poses.shift();
 }
 
 function maybeReady() {
@@ -176,8 +157,9 @@ function onMessage(ev) {
       return;
     }
     // one or more poses, each hello.pose_bytes long
-    const size = hello ? hello.pose_bytes : ev.data.byteLength;
-    for (let at = 0; at + size <= ev.data.byteLength; at += size) addPose(unpackPose(ev.data.slice(at, at + size)));
+    const t = performance.now();
+    poses.addMessage(ev.data, hello ? hello.pose_bytes : ev.data.byteLength);
+    stats.add(4, performance.now() - t);
     return;
   }
   const msg = JSON.parse(ev.data);
@@ -186,11 +168,11 @@ function onMessage(ev) {
     case "hello":
       hello = msg; retryMs = 500; $("token-row").hidden = true;
       fillVoices(msg.voices, msg.default_voice);
-      if (MODE === "browser") { poses = []; openSound(); } else { pings = 0; clearTimeout(pingTimer); ping(); }
+      if (MODE === "browser") { poses.clear(); openSound(); } else { pings = 0; clearTimeout(pingTimer); ping(); }
       showStatus(); maybeReady();
       break;
     case "pong": clock.add(msg.t, performance.now(), msg.device_time, msg.rate); maybeReady(); break;
-    case "epoch": if (MODE !== "browser") { poses = []; clock.reset(); pings = 0; clearTimeout(pingTimer); ping(); } break;
+    case "epoch": if (MODE !== "browser") { poses.clear(); clock.reset(); pings = 0; clearTimeout(pingTimer); ping(); } break;
     case "status": status(msg.line); break;
     case "said": case "stopped": case "error": case "audio": {
       const p = pending.get(msg.id);
@@ -209,7 +191,7 @@ function connect() {
   ws.onmessage = onMessage;
   ws.onclose = (ev) => {
     clearTimeout(pingTimer);
-    if (sound) { sound.close(); sound = null; soundInfo = null; poses = []; lastHeard = null; }
+    if (sound) { sound.close(); sound = null; soundInfo = null; poses.clear(); lastHeard = null; }
     hello = null;
     for (const p of pending.values()) p.reject(new Error("the link closed"));
     pending.clear();
@@ -271,7 +253,10 @@ window.decface = {
   ready,
   say,
   stop: () => request({ op: "stop" }),
-  frameLog: () => frames.slice(),
+  frameLog: () => frames.entries(),
+  // frames drawn so far, and where their time went since the last reset
+  frameCount: () => frames.count,
+  frameStats: (opts = {}) => { const s = stats.summary(); if (opts.reset) stats.reset(); return s; },
   displayDelayMs: DISPLAY_DELAY_MS,
   audio: MODE,
   // browser mode: the device frame heard at time_ms (timeOrigin + now), the underrun frames so
