@@ -49,6 +49,7 @@ if str(ROOT) not in sys.path:
 
 from bench import av_sync_bench as avb  # noqa: E402
 from bench import avsync as av  # noqa: E402
+from bench import page_speed  # noqa: E402
 from bench.browser_rig import CHROMIUM, MUTED, chromium_args  # noqa: E402
 from bench.rig.processes import spawn_decface, wait_for_log  # noqa: E402
 from bench.rig.pulse import missing_packages  # noqa: E402
@@ -73,13 +74,30 @@ def page_clock(page: Any, samples: int = 30) -> float:
     return best[1]
 
 
-def fps(page: Any, seconds: float = 3.0) -> float:
-    """Frames the page drew (its frame log) per second over ``seconds``."""
-    n0 = page.evaluate("window.decface.frameLog().length")
-    t0 = time.monotonic()
-    time.sleep(seconds)
-    n1 = page.evaluate("window.decface.frameLog().length")
-    return (n1 - n0) / (time.monotonic() - t0)
+#: The page sizes whose frames/s are measured (the target names the first).
+SIZES = ((512, 320), (1280, 800))
+
+
+def frame_rates(browser: Any, url: str, fig: dict[str, Any]) -> None:
+    """Frames/s at each of SIZES, with the blank WebGL floor and the CPU per frame
+    (bench/page_speed.py), into ``fig`` (``fps_512``, ``fps_1280`` and ``frame_rates``)."""
+    rates = [page_speed.frame_rate(browser, url, w, h) for w, h in SIZES]
+    fig["frame_rates"] = rates
+    for (w, _), r in zip(SIZES, rates, strict=True):
+        fig[f"fps_{w}"] = r["face"]["fps"]
+
+
+def speaking_rate(log: list[dict[str, Any]]) -> dict[str, float | None]:
+    """Frames/s over the frame log (the sentences being spoken) and the share of gaps
+    between frames longer than 1.5 refreshes of 60 Hz."""
+    t = np.array([f["time_ms"] for f in log], dtype=np.float64)
+    if len(t) < 2:
+        return {"fps": None, "late": None}
+    gaps = np.diff(t)
+    return {
+        "fps": 1000 * (len(t) - 1) / (t[-1] - t[0]),
+        "late": float(np.mean(gaps > 1.5 * 1000 / 60)),
+    }
 
 
 def _launch(pw: Any, env: dict[str, str] | None = None) -> Any:
@@ -122,7 +140,6 @@ def run(n_utterances: int, tmp: Path) -> dict[str, Any]:
             page = browser.new_page(viewport={"width": 512, "height": 320})
             page.goto(url)
             page.evaluate("window.decface.ready")
-            fig["fps_512"] = fps(page)
             fig["display_delay_ms"] = page.evaluate("window.decface.displayDelayMs")
             offset_before = page_clock(page)
             t_start = time.monotonic()
@@ -136,11 +153,9 @@ def run(n_utterances: int, tmp: Path) -> dict[str, Any]:
             log = page.evaluate("window.decface.frameLog()")
             offset = (offset_before + page_clock(page)) / 2
             fig["page_clock_drift_ms"] = (page_clock(page) - offset_before) / 1e6
-            big = browser.new_page(viewport={"width": 1280, "height": 800})
-            big.goto(url)
-            big.evaluate("window.decface.ready")
-            page.close()
-            fig["fps_1280"] = fps(big)
+            page.close()  # alone from here: each open page draws its own frames
+            fig["speaking"] = speaking_rate(log)
+            frame_rates(browser, url, fig)
             browser.close()
         frames = np.array(
             [(f["time_ms"] * 1e6 + offset, float(f["aperture"])) for f in log], dtype=np.float64
@@ -266,7 +281,9 @@ def run_browser(n_utterances: int, tmp: Path, ctx_rate: int | None = None) -> di
                 fig["underrun_frames"] = state["underrun"]
                 fig["output_latency_ms"] = state["outputLatencyMs"]
                 fig["display_delay_ms"] = page.evaluate("window.decface.displayDelayMs")
-                fig["fps_512"] = fps(page)
+                page.close()
+                fig["speaking"] = speaking_rate(log)
+                frame_rates(browser, url, fig)
                 browser.close()
             frames = np.array(
                 [(f["time_ms"] * 1e6 + offset, float(f["aperture"])) for f in log],
@@ -313,9 +330,26 @@ def report_browser(fig: dict[str, Any]) -> str:
             f"{av_f(sync['text_to_heard']['p95_ms'])} ms",
             f"  page open -> ready (audio running): median {np.median(fig['ready_ms']):.0f} ms "
             f"({', '.join(f'{x:.0f}' for x in fig['ready_ms'])}); underrun frames "
-            f"{fig['underrun_frames']}; frames/s {fig['fps_512']:.1f} at 512x320",
+            f"{fig['underrun_frames']}",
+            *frames_report("browser", fig),
         ]
     )
+
+
+def frames_report(mode: str, fig: dict[str, Any]) -> list[str]:
+    """The frames/s lines of one mode."""
+    sp = fig["speaking"]
+    spoken = (
+        "-"
+        if sp["fps"] is None or sp["late"] is None
+        else f"{sp['fps']:.1f} frames/s, {100 * sp['late']:.0f}% of them late"
+    )
+    return [
+        f"  frames/s drawn: {fig['fps_512']:.1f} at 512x320 (target {TARGETS['fps_512']:g} "
+        f"steady), {fig['fps_1280']:.1f} at 1280x800; while the sentences were spoken "
+        f"(512x320): {spoken}",
+        *page_speed.report(mode, fig["frame_rates"]),
+    ]
 
 
 def report(fig: dict[str, Any]) -> str:
@@ -333,8 +367,7 @@ def report(fig: dict[str, Any]) -> str:
         f"{av_f(sync['text_to_heard']['p95_ms'])} ms",
         f"  page open -> ready: median {np.median(fig['ready_ms']):.0f} ms "
         f"(target <= {TARGETS['ready_ms']:g}; {', '.join(f'{x:.0f}' for x in fig['ready_ms'])})",
-        f"  frames/s drawn: {fig['fps_512']:.1f} at 512x320 (target {TARGETS['fps_512']:g}), "
-        f"{fig['fps_1280']:.1f} at 1280x800",
+        *frames_report("server", fig),
     ]
     return "\n".join(lines)
 
