@@ -136,6 +136,20 @@ def test_the_page_speaks_and_its_mouth_follows_the_utterance(system):
         # a screenshot shows the face (not a blank canvas)
         png = page.locator("#face").screenshot()
         assert len(png) > 20000
+        # where each frame's time went: every stage timed, each frame counted
+        stats = page.evaluate("window.decface.frameStats()")
+        assert stats["frames"] > 10 and page.evaluate("window.decface.frameCount()") >= len(log)
+        assert set(stats["stages"]) == {"clock", "pose", "draw", "log", "poses"}
+        assert all(v["mean_ms"] is not None and v["mean_ms"] >= 0 for v in stats["stages"].values())
+        assert stats["gap_ms"]["median"] > 0
+        # the Canvas 2D fallback draws the same face
+        flat = browser.new_page()
+        flat.on("pageerror", lambda e: errors.append(str(e)))
+        flat.goto(system.url + "?render=2d")
+        flat.evaluate("window.decface.ready")
+        assert "canvas2d" in flat.inner_text("#status")
+        assert len(flat.locator("#face").screenshot()) > 20000
+        assert not errors
 
 
 def test_twenty_links_at_once_each_speak_their_own_text(system):
