@@ -14,15 +14,12 @@ import numpy as np
 import pytest
 
 from facesynth.painter import FacePainter
-from facesynth.sync import Timeline
 from facesynth.web.poses import PoseStream, mesh_description, pose_at
+from tests.facesynth.test_web_poses import ORIGIN, RATE, _timeline
 
 STATIC = Path(__file__).resolve().parents[2] / "facesynth" / "web" / "static"
 NODE = shutil.which("node")
 pytestmark = pytest.mark.skipif(NODE is None, reason="node is not installed (apt: nodejs)")
-
-RATE = 8000
-ORIGIN = 500_000
 
 
 def _node(script: str, tmp_path: Path, *args: str) -> object:
@@ -49,21 +46,8 @@ def painter():
 def test_the_page_decodes_each_slot_once_and_interpolates_the_painters_nodes(
     painter, speech, tmp_path
 ):
-    tl = Timeline()
     t0 = ORIGIN + 800
-    tl.on_event(
-        "utterance",
-        {
-            "id": 7,
-            "device": 0,
-            "t0": t0,
-            "rate": RATE,
-            "voice": "paul",
-            "wpm": 180.0,
-            "complete": True,
-            "phonemes": speech.timeline_json()["phonemes"],
-        },
-    )
+    tl = _timeline(speech, t0)  # utterance 7 from t0
     poses = PoseStream(painter, tl, horizon_s=0.5).due(t0 + 400)
     assert len(poses) >= 20
     (tmp_path / "poses.bin").write_bytes(b"".join(p.pack(RATE) for p in poses))
