@@ -77,9 +77,10 @@ def _kind(cmd: list[str]) -> str:
     return next((a[len("--type=") :] for a in cmd if a.startswith("--type=")), "")
 
 
-def thread_cpu(root: psutil.Process) -> collections.Counter[str]:
-    """CPU seconds so far of the browser's threads, by group (see :data:`GROUPS`)."""
-    out: collections.Counter[str] = collections.Counter()
+def thread_cpu(root: psutil.Process) -> dict[tuple[int, int], tuple[str, float]]:
+    """CPU seconds so far of each of the browser's threads ((pid, tid) → its group, see
+    :data:`GROUPS`, and its seconds)."""
+    out: dict[tuple[int, int], tuple[str, float]] = {}
     for p in [root, *root.children(recursive=True)]:
         try:
             kind = _kind(p.cmdline()) or "browser"
@@ -96,7 +97,19 @@ def thread_cpu(root: psutil.Process) -> collections.Counter[str]:
                 (g for k, prefix, g in GROUPS if k in ("", kind) and name.startswith(prefix)),
                 "other",
             )
-            out[group] += t.user_time + t.system_time
+            out[(p.pid, t.id)] = (group, t.user_time + t.system_time)
+    return out
+
+
+def cpu_between(
+    before: dict[tuple[int, int], tuple[str, float]],
+    after: dict[tuple[int, int], tuple[str, float]],
+) -> collections.defaultdict[str, float]:
+    """CPU seconds by group from one :func:`thread_cpu` to the next: the threads alive at the
+    second (one that began in between counts whole; one that ended in between is lost)."""
+    out: collections.defaultdict[str, float] = collections.defaultdict(float)
+    for key, (group, seconds) in after.items():
+        out[group] += seconds - (before[key][1] if key in before else 0.0)
     return out
 
 
@@ -107,7 +120,8 @@ def _measure(page: Any, root: psutil.Process, api: str, seconds: float) -> dict[
     n1, cpu1 = page.evaluate(f"{api}.frameCount()"), thread_cpu(root)
     stats = page.evaluate(f"{api}.frameStats()")
     frames = max(1, n1 - n0)
-    cpu = {g: 1000 * (cpu1[g] - cpu0[g]) / frames for g in GROUP_NAMES}
+    spent = cpu_between(cpu0, cpu1)
+    cpu = {g: 1000 * spent[g] / frames for g in GROUP_NAMES}
     cpu["total"] = sum(cpu.values())
     return {
         "fps": stats["fps"],
