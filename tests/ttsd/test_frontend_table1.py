@@ -2,7 +2,6 @@
 durations (DECtalk's, Betty at 165 wpm) within 10 %."""
 
 import numpy as np
-import pytest
 
 from protocol.paper import PAPER_SAMPLE_RATE_WPM, PAPER_SAMPLE_SENTENCE, PAPER_TABLE1
 from ttsd.frontend import analyze
@@ -22,15 +21,10 @@ def test_table1_phoneme_sequence_exact():
 #: Table 1 is DECtalk's timing of the sentence at 165 wpm: ours within this fraction of it, the
 #: whole sentence (the phones between the silences: 2.069 s) ...
 TOTAL_TOLERANCE = 0.10
-#: ... and each phone (the paper's target: every phone within the same 10 %) ...
+#: ... and each phone, the silences included (the paper's target) ...
 PHONE_TOLERANCE = 0.10
-#: ... which today 12 of the 22 speech phones meet; the others lie within this fraction
-#: ("First"'s t and "few"'s yu are long, "questions"' n short), and every one of them within
-#: PHONE_TOLERANCE is the goal (test_table1_every_phone_within_10_percent).
-PHONE_TOLERANCE_TODAY = 0.30
-MIN_PHONES_WITHIN = 12
 #: ... and the phones' durations following Table 1's pattern (Pearson r, silences left out).
-MIN_CORRELATION = 0.85
+MIN_CORRELATION = 0.95
 
 
 def _durations_ms():
@@ -49,17 +43,12 @@ def test_table1_total_within_10_percent():
         assert abs(got[k] / paper[k] - 1) <= PHONE_TOLERANCE, (k, got[k], paper[k])
 
 
-def test_table1_durations_per_phone():
+def test_table1_durations_follow_the_pattern():
     got, paper = _durations_ms()
-    ratio = got[1:-1] / paper[1:-1]
-    rows = [(sym, round(g), ms) for (sym, ms), g in zip(PAPER_TABLE1[1:-1], got[1:-1], strict=True)]
-    assert np.all(np.abs(ratio - 1) <= PHONE_TOLERANCE_TODAY), rows
-    assert np.sum(np.abs(ratio - 1) <= PHONE_TOLERANCE) >= MIN_PHONES_WITHIN, rows
     r = np.corrcoef(got[1:-1], paper[1:-1])[0, 1]
     assert r >= MIN_CORRELATION, r
 
 
-@pytest.mark.xfail(strict=True, reason="10 of Table 1's 22 phones are still off by over 10 %")
 def test_table1_every_phone_within_10_percent():
     got, paper = _durations_ms()
     rows = [(sym, round(g), ms) for (sym, ms), g in zip(PAPER_TABLE1, got, strict=True)]
