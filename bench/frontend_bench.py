@@ -4,6 +4,14 @@ first request after preload against later ones, and analyze() latency for one se
 100-word paragraph (medians).  The daemon's text-to-first-audio budget is 30 ms in all.
 
     python3 bench/frontend_bench.py [--runs 50]
+    python3 bench/frontend_bench.py --table1 --rate [SENTENCES.txt ...]
+
+``--table1`` prints the paper's Table 1 (Betty at 165 wpm, "First, a few practice questions.")
+against ttsd's durations, phone by phone, and the whole sentence; ``--rate`` the measured
+speaking rate of sets of sentences (a text file, one sentence a line, each spoken by itself;
+default ``bench/align_tune.txt``) asked for 120, 180 and 300 wpm: words over the utterances,
+their leading silence and closing pause included (DECtalk's words per minute, of running
+text), and between the first and last phones of each sentence.  Neither times anything.
 
 ``--lts`` also measures letter-to-sound accuracy on the 5% of cmudict that
 :mod:`tools.lts_train` holds out: the rules are retrained without those words (about 30 s) and
@@ -131,11 +139,70 @@ def lts_accuracy() -> None:
         )
 
 
+def table1() -> None:
+    from protocol.paper import PAPER_SAMPLE_RATE_WPM, PAPER_SAMPLE_SENTENCE, PAPER_TABLE1
+    from ttsd.frontend import analyze
+
+    utt = analyze(PAPER_SAMPLE_SENTENCE, voice="betty", rate_wpm=PAPER_SAMPLE_RATE_WPM)
+    print(f"Table 1, betty at {PAPER_SAMPLE_RATE_WPM:g} wpm: phone, ours ms, paper ms, ratio")
+    within, ours_speech, paper_speech = 0, 0.0, 0.0
+    for i, (p, (sym, ms)) in enumerate(zip(utt.phones, PAPER_TABLE1, strict=True)):
+        got = p.duration * 1000 / utt.sample_rate
+        ok = abs(got / ms - 1) <= 0.10
+        within += ok
+        if 0 < i < len(PAPER_TABLE1) - 1:
+            ours_speech += got
+            paper_speech += ms
+        flag = "" if ok else "  (off by over 10 %)"
+        print(f"  {sym:3s} {got:6.0f} {ms:5d}  x{got / ms:.3f}{flag}")
+    print(
+        f"Table 1: speech {ours_speech / 1000:.3f} s against the paper's "
+        f"{paper_speech / 1000:.3f} s (x{ours_speech / paper_speech:.3f}); "
+        f"{within} of {len(PAPER_TABLE1)} phones within 10 % (silences included)"
+    )
+
+
+def rate(files: list[Path]) -> None:
+    from ttsd.frontend import analyze
+
+    for path in files:
+        sentences = [line.strip() for line in path.read_text().splitlines() if line.strip()]
+        for wpm in (120, 180, 300):
+            words, whole, speech = 0, 0, 0
+            for text in sentences:
+                utt = analyze(text, rate_wpm=wpm)
+                spoken = [p for p in utt.phones if p.symbol != "SI"]
+                words += len(text.split())
+                whole += utt.phones[-1].end - utt.phones[0].start
+                speech += spoken[-1].end - spoken[0].start
+                sample_rate = utt.sample_rate
+            running = words * 60 * sample_rate / whole
+            print(
+                f"rate {path.name} ({len(sentences)} sentences, {words} words) at {wpm} wpm: "
+                f"{running:.1f} wpm with the pauses (x{running / wpm:.3f}), "
+                f"{words * 60 * sample_rate / speech:.1f} between the edges"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--lts", action="store_true", help="also measure LTS accuracy (~40 s)")
+    parser.add_argument("--table1", action="store_true", help="Table 1's durations, phone by phone")
+    parser.add_argument(
+        "--rate",
+        nargs="*",
+        type=Path,
+        metavar="SENTENCES",
+        help="the measured speaking rate of these sentence files (default bench/align_tune.txt)",
+    )
     args = parser.parse_args()
+    if args.table1 or args.rate is not None:
+        if args.table1:
+            table1()
+        if args.rate is not None:
+            rate(args.rate or [REPO / "bench" / "align_tune.txt"])
+        return
     latency(args.runs)
     if args.lts:
         lts_accuracy()
