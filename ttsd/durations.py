@@ -17,7 +17,7 @@ Rules (numbered as Klatt's; each factor is a constant below, named once):
 4. non-word-final shortening ×0.85 of a syllable's vowel and its coda ("ques-" in "questions":
    its s 77 ms against the word-final s of "practice", 90 ms); DECtalk's monosyllable
    shortening: the stressed vowel of a one-syllable content word inside a phrase ×0.7 (Table
-   1's "few" yu 186 ms, where rules 3 and 9 alone give it 212);
+   1's "few" yu 186 ms, where rules 3 and 9 alone give it 213);
 5. polysyllabic shortening ×0.8;
 6. non-initial-consonant shortening ×0.85;
 7. unstressed shortening (MINDUR halved, but not an obstruent's; vowels ×0.7, word-medial ×0.5,
