@@ -16,6 +16,10 @@
 3. for reference, the same 60 Hz round trip through a bare trio echo server from a bare trio
    client (raw sockets, no protocol): the floor that scheduling and trio alone set on this
    machine at this load, under the get_time figures.
+4. CPU per get_time on each end (``--cpu-calls`` back-to-back calls from one client): the
+   client's process CPU and the server's (its threads' run time from ``/proc``), beside the
+   same for the bare echo.  Unlike wall time these hardly move with the load of other
+   processes, so they show what a change to either end's per-request work did.
 
 The server runs as a subprocess (``python -m decface server --device loopback``) unless
 ``--server`` is given.  Many pollers in one trio loop measure that loop as much as the server
@@ -62,8 +66,9 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def own_server(rate: int) -> Iterator[tuple[str, int]]:
-    """Start ``decface server`` on a free port with the loopback device; stop it afterwards."""
+def own_server(rate: int) -> Iterator[tuple[str, int, int]]:
+    """Start ``decface server`` on a free port with the loopback device (yields host, port and
+    its process id); stop it afterwards."""
     port = free_port()
     cmd = [
         sys.executable,
@@ -96,7 +101,7 @@ def own_server(rate: int) -> Iterator[tuple[str, int]]:
                 if time.monotonic() > deadline:
                     raise SystemExit("server did not start listening within 20 s") from None
                 time.sleep(0.05)
-        yield "127.0.0.1", port
+        yield "127.0.0.1", port, proc.pid
     finally:
         proc.terminate()
         try:
@@ -293,7 +298,69 @@ async def echo_floor(seconds: float) -> list[int]:
         proc.wait(5)
 
 
-def run(host: str, port: int, args: argparse.Namespace) -> None:
+def cpu_ns(pid: int) -> int | None:
+    """CPU time (ns) a process's threads have run, from ``/proc`` (None where there is none)."""
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+        total = 0
+        for task in tasks:
+            with open(f"/proc/{pid}/task/{task}/schedstat") as f:
+                total += int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    return total
+
+
+def _per_call_us(before: int | None, after: int | None, calls: int) -> str:
+    return "n/a" if before is None or after is None else f"{(after - before) / calls / 1000:.1f}"
+
+
+async def get_time_cpu(host: str, port: int, server_pid: int | None, calls: int) -> tuple[str, str]:
+    """Client and server CPU µs per get_time over ``calls`` back-to-back calls."""
+    async with AudioClient.connect(host, port, client_name="bench-cpu") as c:
+        for _ in range(min(calls, 200)):  # warm up
+            await c.get_time()
+        s0 = None if server_pid is None else cpu_ns(server_pid)
+        c0 = time.process_time_ns()
+        for _ in range(calls):
+            await c.get_time()
+        c1 = time.process_time_ns()
+        s1 = None if server_pid is None else cpu_ns(server_pid)
+    return _per_call_us(c0, c1, calls), _per_call_us(s0, s1, calls)
+
+
+async def echo_cpu(calls: int) -> tuple[str, str]:
+    """Client and server CPU µs per round trip of the bare trio echo (as :func:`echo_floor`)."""
+    proc = subprocess.Popen([sys.executable, "-c", ECHO_SERVER], stdout=subprocess.PIPE)
+    try:
+        assert proc.stdout is not None  # stdout=PIPE
+        port = int(proc.stdout.readline())
+        sock = socket.create_connection(("127.0.0.1", port))
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.setblocking(False)
+
+        async def round_trip() -> None:
+            sock.send(bytes(30))
+            while True:
+                try:
+                    sock.recv(65536)
+                    return
+                except BlockingIOError:
+                    await trio.lowlevel.wait_readable(sock)
+
+        with sock:
+            for _ in range(min(calls, 200)):  # warm up
+                await round_trip()
+            s0, c0 = cpu_ns(proc.pid), time.process_time_ns()
+            for _ in range(calls):
+                await round_trip()
+            c1, s1 = time.process_time_ns(), cpu_ns(proc.pid)
+        return _per_call_us(c0, c1, calls), _per_call_us(s0, s1, calls)
+    finally:
+        proc.wait(5)
+
+
+def run(host: str, port: int, args: argparse.Namespace, server_pid: int | None = None) -> None:
     print(
         f"audio server {host}:{port}; {args.seconds:g} s per measurement; "
         f"{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f} at the start"
@@ -323,6 +390,15 @@ def run(host: str, port: int, args: argparse.Namespace) -> None:
         + ", ".join(f"{pct(f, 0.5):.1f}" for f in floors),
         flush=True,
     )
+    if args.cpu_calls > 0:
+        client_us, server_us = trio.run(get_time_cpu, host, port, server_pid, args.cpu_calls)
+        echo_client_us, echo_server_us = trio.run(echo_cpu, args.cpu_calls)
+        print(
+            f"CPU per get_time ({args.cpu_calls} back-to-back calls, 1 client, us): "
+            f"client {client_us}, server {server_us}; bare trio echo: client {echo_client_us}, "
+            f"server {echo_server_us}; load {os.getloadavg()[0]:.2f}",
+            flush=True,
+        )
     if not args.streams:
         return
     print(
@@ -361,6 +437,12 @@ def main(argv: list[str] | None = None) -> int:
         default="32,64,128,192,256",
         help="comma-separated stream counts, tried in order until one fails",
     )
+    parser.add_argument(
+        "--cpu-calls",
+        type=int,
+        default=3000,
+        help="back-to-back get_time calls whose CPU per call is measured on each end (0: skip)",
+    )
     args = parser.parse_args(argv)
     args.clients = [int(x) for x in args.clients.split(",") if x]
     args.streams = [int(x) for x in args.streams.split(",") if x]
@@ -369,8 +451,8 @@ def main(argv: list[str] | None = None) -> int:
         host, port = parse_server(args.server)
         run(host, port, args)
     else:
-        with own_server(8000) as (host, port):
-            run(host, port, args)
+        with own_server(8000) as (host, port, pid):
+            run(host, port, args, pid)
     return 0
 
 
