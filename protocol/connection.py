@@ -40,7 +40,13 @@ from protocol.events import (
     Welcome,
     _NeedData,
 )
-from protocol.framing import DEFAULT_MAX_FRAME, FrameDecoder, decode_body, encode_frame
+from protocol.framing import (
+    DEFAULT_MAX_FRAME,
+    FrameDecoder,
+    decode_body,
+    encode_frame,
+    new_packer,
+)
 from protocol.wire import MAX_REQUEST_ID, from_wire, to_wire
 
 
@@ -49,6 +55,10 @@ class Role(Enum):
 
     CLIENT = "client"
     SERVER = "server"
+
+    #: Members are singletons compared by identity; Enum's own hash hashes the name in Python,
+    #: on every lookup of the transition table.
+    __hash__ = object.__hash__
 
 
 class State(Enum):
@@ -61,6 +71,8 @@ class State(Enum):
     OPEN = "open"
     CLOSED = "closed"
     ERROR = "error"
+
+    __hash__ = object.__hash__  # as Role's
 
 
 ReceivedEvent = (
@@ -85,6 +97,11 @@ class Connection:
         self.max_frame_size = max_frame_size
         self.state = State.AWAIT_HELLO
         self._decoder = FrameDecoder(max_frame_size)
+        self._packer = new_packer()
+        peer = Role.CLIENT if self.role is Role.SERVER else Role.SERVER
+        #: :data:`TRANSITIONS` as this end sends (its role's rows) and receives (the peer's)
+        self._sends = {kind: t for (who, kind), t in TRANSITIONS.items() if who is self.role}
+        self._receives = {kind: t for (who, kind), t in TRANSITIONS.items() if who is peer}
         self._outstanding: set[int] = set()
         self._eof = False
         self._error: ProtocolError | None = None
@@ -189,11 +206,20 @@ class Connection:
         """Apply a received message: the peer sent it, so :data:`TRANSITIONS` is read with
         the peer's role (the table the sending end consults with its own)."""
         kind = _kind(event)
-        sender = Role.CLIENT if self.role is Role.SERVER else Role.SERVER
-        new_state = _allowed(sender, kind, self.state)
+        new_state = self._receives.get(kind, _NONE).get(self.state)
         if new_state is None or (kind == "challenge" and self.challenge is not None):
             raise self._bad_state(kind)
-        if isinstance(event, Hello):
+        if isinstance(event, Request):  # the calls first: a server reads little else
+            if event.id in self._outstanding:
+                raise ProtocolError(
+                    ErrorCode.BadRequest,
+                    f"request id {event.id} is already outstanding",
+                    fatal=True,
+                )
+            self._outstanding.add(event.id)
+        elif isinstance(event, Reply):
+            self._take_outstanding_received(event.id)
+        elif isinstance(event, Hello):
             self._check_match(event.protocol, event.version, "client")
             self.peer_hello = event
         elif isinstance(event, Welcome):
@@ -204,15 +230,7 @@ class Connection:
             self.peer_auth = event
         elif isinstance(event, Challenge):
             self.challenge = event
-        elif isinstance(event, Request):
-            if event.id in self._outstanding:
-                raise ProtocolError(
-                    ErrorCode.BadRequest,
-                    f"request id {event.id} is already outstanding",
-                    fatal=True,
-                )
-            self._outstanding.add(event.id)
-        elif isinstance(event, Reply | ErrorReply) and event.id is not None:
+        elif isinstance(event, ErrorReply) and event.id is not None:
             self._take_outstanding_received(event.id)
         elif isinstance(event, ErrorReply) and event.server is not None:
             self.server_protocol = event.server  # the err(BadMatch) refusing our hello
@@ -246,7 +264,7 @@ class Connection:
     ) -> bytes:
         """The bytes to write for ``event``; ``ProtocolError`` (non-fatal) if it may not be sent."""
         new_state = self._check_send(event)
-        data = encode_frame(to_wire(event), self.max_frame_size)
+        data = encode_frame(to_wire(event), self.max_frame_size, self._packer)
         # Commit only after encoding succeeded, so a failed send changes nothing.
         if isinstance(event, Request):
             self._outstanding.add(event.id)
@@ -263,9 +281,10 @@ class Connection:
         with this end's role; a non-fatal BadState (nothing changed) if it may not be sent."""
         kind = _kind(event)
         state = self.state
-        if not any(sender is self.role for sender, k in TRANSITIONS if k == kind):
+        table = self._sends.get(kind)
+        if table is None:
             raise self._local(f"a {self.role.value} cannot send {type(event).__name__}")
-        new_state = _allowed(self.role, kind, state)
+        new_state = table.get(state)
         if new_state is None or (kind == "challenge" and self.challenge is not None):
             raise self._local(
                 f"{type(event).__name__} not allowed in state {state.value} ({_WHEN[kind]})"
@@ -341,9 +360,7 @@ def _kind(event: object) -> str:
     return _KINDS.get(type(event), type(event).__name__)
 
 
-def _allowed(sender: Role, kind: str, state: State) -> State | None:
-    """The state after ``sender`` sends ``kind`` in ``state``; None if it may not."""
-    return TRANSITIONS.get((sender, kind), {}).get(state)
+_NONE: dict[State, State] = {}
 
 
 __all__ = ["TRANSITIONS", "Connection", "Role", "State", "NEED_DATA"]

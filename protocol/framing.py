@@ -92,12 +92,46 @@ def _check_scalar(value: Any) -> None:
     raise ValueError(f"value of type {kind.__name__} is not allowed")
 
 
-def encode_frame(message: dict[str, Any], max_frame_size: int = DEFAULT_MAX_FRAME) -> bytes:
-    """Encode one message map as a frame; ``ProtocolError`` (non-fatal) if it cannot be sent."""
+#: Leaf types a decoded frame holds (msgpack's ints always fit in 64 bits), and map key types.
+_LEAVES = frozenset({type(None), bool, int, float, str, bytes})
+_KEYS = frozenset({str})
+
+
+def _flat_plain(msg: dict[Any, Any]) -> bool:
+    """Whether a decoded map is plain at a glance: str keys, each value a leaf or a map of str
+    keys to leaves (every request and reply of a clock poll).  The type sets are built at C
+    speed; anything else (lists, deeper maps, a bad key) goes through :func:`check_plain`."""
+    if not _KEYS.issuperset(map(type, msg)):
+        return False
+    for value in msg.values():
+        kind = type(value)
+        if kind is dict:
+            if not (
+                _KEYS.issuperset(map(type, value)) and _LEAVES.issuperset(map(type, value.values()))
+            ):
+                return False
+        elif kind not in _LEAVES:
+            return False
+    return True
+
+
+def new_packer() -> msgpack.Packer:
+    """A msgpack packer for :func:`encode_frame`, made once per connection end (one is not
+    safe for two threads at once: a connection end is used by one task at a time)."""
+    return msgpack.Packer(use_bin_type=True, default=_pack_default, autoreset=True)
+
+
+def encode_frame(
+    message: dict[str, Any],
+    max_frame_size: int = DEFAULT_MAX_FRAME,
+    packer: msgpack.Packer | None = None,
+) -> bytes:
+    """Encode one message map as a frame; ``ProtocolError`` (non-fatal) if it cannot be sent.
+    ``packer`` (from :func:`new_packer`): reuse it instead of making one for this frame."""
     if not isinstance(message, dict):
         raise ProtocolError(ErrorCode.BadRequest, "a frame holds one map")
     try:
-        body = msgpack.packb(message, use_bin_type=True, default=_pack_default)
+        body = (packer or new_packer()).pack(message)
     except OverflowError as exc:
         raise ProtocolError(ErrorCode.BadValue, f"integer does not fit in 64 bits: {exc}") from None
     except UnicodeEncodeError as exc:
@@ -144,6 +178,8 @@ def decode_body(body: bytes) -> dict[str, Any]:
             f"frame holds a {type(obj).__name__}, not a map",
             fatal=True,
         )
+    if _flat_plain(obj):
+        return obj
     try:
         check_plain(obj)
     except ValueError as exc:

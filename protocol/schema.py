@@ -7,7 +7,7 @@ generated from the same specs (``tools/docgen.py``), so documentation and checks
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -106,9 +106,14 @@ class OpSpec:
     #: True when the result map may hold keys beyond ``result`` (e.g. backend-specific ones).
     open_result: bool = False
     _by_name: dict[str, Field] = field(default_factory=dict, init=False, repr=False, compare=False)
+    #: the arguments' check compiled once (:func:`compile_fields`), None where it cannot be
+    _fast_args: Callable[[dict[str, Any]], dict[str, Any] | None] | None = field(
+        default=None, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         self._by_name.update({f.name: f for f in self.args})
+        object.__setattr__(self, "_fast_args", compile_fields(self.args))
 
 
 def _type_name(value: Any) -> str:
@@ -234,12 +239,100 @@ def validate_fields(
     return out
 
 
+#: What a compiled check returns for a value it does not pass.
+_BAD: Any = object()
+
+
+def _leaf_check(f: Field) -> Callable[[Any], Any] | None:
+    """One scalar field's check as a closure (the value, converted as :func:`check_value`
+    converts it, or ``_BAD``); None for a kind that is not a plain scalar."""
+    kind, low, high = f.kind, f.min, f.max
+    if kind == "float":
+
+        def check_float(v: Any) -> Any:
+            if type(v) is int and INT64_MIN <= v <= UINT64_MAX:
+                v = float(v)
+            elif type(v) is not float or not math.isfinite(v):
+                return _BAD
+            if (low is not None and v < low) or (high is not None and v > high):
+                return _BAD
+            return v
+
+        return check_float
+    if kind in ("int", "uint"):
+        lo: float
+        hi: float
+        lo, hi = (0, UINT64_MAX) if kind == "uint" else (INT64_MIN, INT64_MAX)
+        lo = lo if low is None else max(lo, low)
+        hi = hi if high is None else min(hi, high)
+
+        def check_int(v: Any) -> Any:
+            return v if type(v) is int and lo <= v <= hi else _BAD
+
+        return check_int
+    if kind == "bool":
+        return lambda v: v if type(v) is bool else _BAD
+    if kind in ("str", "enum", "bytes"):
+        want = bytes if kind == "bytes" else str
+        choices = frozenset(f.choices or ()) if kind == "enum" else None
+        limit = f.max_len if kind != "enum" else None
+
+        def check_text(v: Any) -> Any:
+            if type(v) is not want or (limit is not None and len(v) > limit):
+                return _BAD
+            return v if choices is None or v in choices else _BAD
+
+        return check_text
+    return None
+
+
+def compile_fields(
+    fields: Sequence[Field],
+) -> Callable[[dict[str, Any]], dict[str, Any] | None] | None:
+    """:func:`validate_fields` for fields of plain scalar kinds, compiled once: a function
+    returning what it returns for a map that passes, None for one that does not (then the full
+    check runs, for its message).  None where a field is a list or map (those take the full
+    check every time)."""
+    checks = []
+    for f in fields:
+        check = _leaf_check(f)
+        if check is None:
+            return None
+        checks.append((f.name, f.required, f.default, check))
+    known = frozenset(f.name for f in fields)
+
+    def validate(values: dict[str, Any]) -> dict[str, Any] | None:
+        if not known.issuperset(values):
+            return None
+        out: dict[str, Any] = {}
+        for name, required, default, check in checks:
+            value = values.get(name)
+            if value is None:
+                if required:
+                    return None
+                if default is not NO_DEFAULT:
+                    out[name] = default
+                continue
+            value = check(value)
+            if value is _BAD:
+                return None
+            out[name] = value
+        return out
+
+    return validate
+
+
 def validate_args(
     spec: OpSpec,
     args: Mapping[str, Any],
     request_id: int | None = None,
 ) -> dict[str, Any]:
     """Validate a request's arguments; ``ProtocolError`` (non-fatal, with ``request_id``) if bad."""
+    fast = spec._fast_args
+    if fast is not None and type(args) is dict:
+        out = fast(args)
+        if out is not None:
+            return out
     try:
         return validate_fields(spec.args, args, where=spec.name)
     except ProtocolError as exc:

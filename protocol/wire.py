@@ -132,6 +132,22 @@ Message = Hello | Challenge | Auth | Welcome | Request | Reply | ErrorReply | Ev
 def from_wire(msg: dict[str, Any]) -> Message:
     """Build the event for one decoded message map; ``ProtocolError`` if it is malformed."""
     kind = msg.get("t")
+    # The two messages of every call first: exactly their keys, well typed (anything else, and
+    # every error message, comes from the full checks below).
+    if kind == "rep" and len(msg) == 3:
+        given, result = msg.get("id"), msg.get("result")
+        if type(given) is int and 0 <= given <= MAX_REQUEST_ID and type(result) is dict:
+            return Reply(given, result)
+    elif kind == "req" and len(msg) == 4:
+        given, op, args = msg.get("id"), msg.get("op"), msg.get("args")
+        if (
+            type(given) is int
+            and 0 <= given <= MAX_REQUEST_ID
+            and type(op) is str
+            and len(op) <= MAX_NAME_LEN
+            and type(args) is dict
+        ):
+            return Request(given, op, args)
     if type(kind) is not str or kind not in KEYS:
         raise _fail(f"unknown message type {kind!r:.40}")
     required, optional = KEYS[kind]
