@@ -64,7 +64,8 @@ class AudioClient(AudioServerService, Client):
     # -- the ops -------------------------------------------------------------------------------
     async def get_time(self, device: int = 0) -> TimeReading:
         """The device time now (frames), its rate (Hz), and the server's monotonic ns then."""
-        return await self._call(calls.get_time(device))
+        call = calls.get_time(device)  # (_call's work, without its coroutine: once per frame)
+        return call.parse(await self._roundtrip(call.op, call.args))
 
     async def play(
         self,

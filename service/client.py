@@ -424,7 +424,9 @@ class Client(ServiceIdentity):
         waiter = _Waiter()
         self._pending[rid] = waiter
         try:
-            await self._send(data)
+            sent = self._send_at_once(data)  # (what _send does, without its coroutine)
+            if sent != len(data):
+                await self._send_rest(data[sent:] if sent > 0 else data)
             while not waiter.done:
                 if self._reading:
                     await waiter.sleep()
@@ -442,20 +444,29 @@ class Client(ServiceIdentity):
 
     async def _send(self, data: bytes) -> None:
         """Write one or more whole frames; only this task writes until they are all out."""
+        sent = self._send_at_once(data)
+        if sent != len(data):
+            await self._send_rest(data[sent:] if sent > 0 else data)
+
+    def _send_at_once(self, data: bytes) -> int:
+        """The usual case: nobody else is sending and the socket takes it all in one system
+        call, with no await (so nothing interleaves, and no lock is needed).  The bytes sent;
+        -1 where it cannot be tried (TLS, another task sending, a failed connection)."""
+        sock = self._sock
+        if sock is None or self._failure is not None or self._send_lock.locked():
+            return -1
+        try:
+            return sock.send(data)
+        except BlockingIOError:
+            return 0
+        except OSError as exc:
+            raise self._fail(self._lost(exc)) from None
+
+    async def _send_rest(self, data: bytes) -> None:
+        """Write ``data`` under the send lock (after a partial :meth:`_send_at_once` the lock
+        is still free: nothing awaited since, so the rest follows in order)."""
         lock = self._send_lock
         sock = self._sock
-        if sock is not None and self._failure is None and not lock.locked():
-            # The usual case: nobody else is sending and the socket takes it all in one system
-            # call; nothing awaits here, so nothing interleaves (and no lock is needed).
-            try:
-                sent = sock.send(data)
-            except BlockingIOError:
-                sent = 0
-            except OSError as exc:
-                raise self._fail(self._lost(exc)) from None
-            if sent == len(data):
-                return
-            data = data[sent:]  # the rest in order below: the lock is still free (no await)
         try:
             lock.acquire_nowait()  # nobody else is sending: no scheduling trip
         except trio.WouldBlock:
@@ -509,10 +520,18 @@ class Client(ServiceIdentity):
     async def _read_until(self, ready: Callable[[], bool]) -> None:
         """Be the reader until ``ready()`` or the connection fails, then let another read."""
         self._reading = True
+        sock = self._sock
         try:
             while not ready() and self._failure is None:
                 try:
-                    chunk = await self._recv()
+                    if sock is None:
+                        chunk = await self._recv()
+                    else:  # what _recv does, without a coroutine per read
+                        try:
+                            chunk = sock.recv(READ_SIZE)
+                        except BlockingIOError:
+                            await trio.lowlevel.wait_readable(sock)
+                            continue
                 except (trio.BrokenResourceError, trio.ClosedResourceError, OSError) as exc:
                     self._fail(self._lost(exc))
                     break

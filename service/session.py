@@ -110,11 +110,23 @@ class Session:
         """The next message from the client (``ConnectionClosed`` at EOF); ProtocolError if
         it is malformed or a half frame stalls for ``partial_frame_timeout_s``."""
         conn = self.conn
+        fd = self.fd
         while True:
             event = conn.next_event()
             if event is not NEED_DATA:
                 return event
-            await self.receive()
+            if fd < 0:
+                await self.receive()
+                continue
+            # what receive() does, without a coroutine per read (one per request otherwise)
+            data: bytes | bytearray
+            try:
+                data = os.read(fd, READ_SIZE)
+            except BlockingIOError:
+                data = await self._wait_and_receive()
+            except OSError:
+                data = b""
+            conn.receive_data(data)
 
     async def receive(self) -> None:
         """Read more bytes into the connection (``b""`` at EOF; a reset reads as EOF)."""
@@ -175,7 +187,13 @@ class Session:
     # -- writing -------------------------------------------------------------------------------
     async def send(self, message: Any) -> None:
         """Encode ``message`` and write it now, in order with everything else written."""
-        await self.write(self.conn.send(message))
+        data = self.conn.send(message)
+        if self._queue:
+            await self.write(data)
+        else:  # what write() does, without a coroutine more per reply
+            sent = self._write_at_once(data)
+            if sent != len(data):
+                await self._write_rest(data, sent)
 
     async def write(self, data: bytes) -> None:
         """Write bytes now, after whatever waits in the outbox (so the client reads messages
@@ -190,27 +208,37 @@ class Session:
         await self._write_now(data)
 
     async def _write_now(self, data: bytes) -> None:
+        sent = self._write_at_once(data)
+        if sent != len(data):
+            await self._write_rest(data, sent)
+
+    def _write_at_once(self, data: bytes) -> int:
+        """The fast path: the bytes of ``data`` the socket took in one system call, without a
+        trip through the scheduler (nothing awaits here, so nothing interleaves); -1 where it
+        cannot be tried (TLS, or another task is writing); all of it if the peer is gone (the
+        session is then closed)."""
+        if self.fd < 0 or self._send_lock.locked():
+            return -1
+        try:
+            return os.write(self.fd, data)
+        except BlockingIOError:
+            return 0
+        except OSError:
+            self.close()  # the peer is gone
+            return len(data)
+
+    async def _write_rest(self, data: bytes, sent: int) -> None:
+        """Write what :meth:`_write_at_once` did not (``sent`` bytes of ``data`` are out)."""
         lock = self._send_lock
-        if self.fd >= 0 and not lock.locked():
-            # Fast path: the socket takes it all at once in one system call, without a trip
-            # through the scheduler; nothing awaits here, so nothing interleaves.
-            try:
-                sent = os.write(self.fd, data)
-            except BlockingIOError:
-                sent = 0
-            except OSError:
-                self.close()  # the peer is gone
-                return
-            if sent == len(data):
-                return
-            lock.acquire_nowait()  # still free: no await since the check; the rest follows
-            try:
-                await self._send_rest(data[sent:])
-            finally:
-                lock.release()
+        if sent < 0:
+            async with lock:
+                await self._send_rest(data)
             return
-        async with lock:
-            await self._send_rest(data)
+        lock.acquire_nowait()  # still free: no await since it was checked; the rest follows
+        try:
+            await self._send_rest(data[sent:])
+        finally:
+            lock.release()
 
     async def _send_rest(self, data: bytes) -> None:
         timeout = self.config.send_timeout_s
