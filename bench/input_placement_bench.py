@@ -9,8 +9,9 @@ tone (0.2 s, 440 Hz) is played at a device time; ``record(source="input")`` of t
 it must hold the tone at that same device time: the lag (ms, > 0: heard later than its device
 time) is found by cross-correlation over +-100 ms.  With ``--load N``, N busy-loop processes run
 meanwhile (the machine's cores loaded N over, as a loaded CI machine is).  Printed per load:
-median, p95 and max |lag|, how often the input's placement was re-anchored, and the target
-(|lag| within 5 ms).  A tone off by more than 100 ms shows as +-100.
+median, p95 and max |lag|, how often the input's placement was re-anchored, the gaps found in
+the input (frames lost before PortAudio) and the ms they lost, and the target (|lag| within
+5 ms).  A tone off by more than 100 ms shows as +-100.
 """
 
 from __future__ import annotations
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"  {'load':>4}  {'median':>7}  {'p95|lag|':>8}  {'max|lag|':>8}  {'within':>6}  "
-        f"{'reanchors':>9}  {'loadavg':>7}"
+        f"{'reanchors':>9}  {'gaps':>5}  {'lost ms':>7}  {'loadavg':>7}"
     )
     for load in (int(x) for x in args.load.split(",") if x):
         try:
@@ -147,9 +148,11 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(str(exc)) from None
         a = np.abs(np.asarray(lags))
         within = float(np.mean(a <= TARGET_MS))
+        lost_ms = info.get("input_frames_lost", 0) * 1000 / RATE
         print(
             f"  {load:>4}  {np.median(lags):+7.1f}  {np.percentile(a, 95):8.1f}  {a.max():8.1f}  "
-            f"{within:6.0%}  {info.get('input_reanchors', '?'):>9}  {os.getloadavg()[0]:7.2f}",
+            f"{within:6.0%}  {info.get('input_reanchors', '?'):>9}  "
+            f"{info.get('input_gaps', '?'):>5}  {lost_ms:7.1f}  {os.getloadavg()[0]:7.2f}",
             flush=True,
         )
     return 0

@@ -21,7 +21,10 @@ Each block read is placed at the device times it was captured: the last frame re
 ``read_available`` + the sound server's record buffer + the source's latency frames before now
 (a monitor source's latency is negative: it carries a frame as the sink renders it, before it is
 heard).  The offset from input frames to device times is the smallest recent such estimate (a late
-wake-up only makes it look larger) and is re-anchored only when it moves by more than 1 ms.
+wake-up only makes it look larger) and is re-anchored only when it moves by more than 1 ms; frames
+lost before PortAudio (under load, through PulseAudio, with no overflow flag) are found from the
+input's frame count against the device clock and become silence at their device times, with a
+``clock_discontinuity`` notice (``source: "adc"``): :mod:`audioserver.devices.input_place`.
 ``record(source="input")`` returns what the ADC captured at those device times;
 ``record(source="monitor")`` what was sent to the DAC for them.  A device without input
 says so when asked for it.
@@ -42,13 +45,13 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections import deque
 from typing import Any
 
 import numpy as np
 
 from audioserver.dacclock import DacClock
 from audioserver.devices.base import Device, DeviceError, DeviceNotice
+from audioserver.devices.input_place import InputPlacement
 from audioserver.devices.pulse_latency import PulseLatencyProbe, PulseReading
 from audioserver.mixer import RecordRing
 
@@ -56,12 +59,6 @@ log = logging.getLogger("audioserver")
 
 #: Seconds between two attempts to reopen a lost device.
 REOPEN_S: float = 1.0
-
-#: Seconds of input observations over which the input offset is the smallest one.
-INPUT_WINDOW_S: float = 0.5
-
-#: The input offset is re-anchored when it moves by more than this (seconds).
-INPUT_REANCHOR_S: float = 0.001
 
 
 def load_sounddevice() -> Any:
@@ -132,11 +129,8 @@ class SoundcardDevice(Device):
         self._underflows = 0
         self._closing = False
         self._pacing = False
-        self._input_offset: int | None = None
-        self._input_obs: deque[tuple[int, int]] = deque()
-        self._input_read = 0
-        #: times the input's placement moved by more than INPUT_REANCHOR_S (an overflow, a stall)
-        self.input_reanchors = 0
+        #: where the input's frames go on the device clock (lost frames found)
+        self.input_placement = InputPlacement(self.rate)
         #: the newest PulseAudio reading used
         self._reading: PulseReading | None = None
         #: Blocks handed to the DAC so far.
@@ -197,9 +191,7 @@ class SoundcardDevice(Device):
         with self.lock:
             self._stream, self._istream = stream, istream
             self._pacing = False
-            self._input_offset = None
-            self._input_obs.clear()
-            self._input_read = 0
+            self.input_placement.restart()
         self._threads = [threading.Thread(target=self._feed, name=f"dac-{self.name}", daemon=True)]
         if istream is not None:
             self._threads.append(
@@ -396,34 +388,26 @@ class SoundcardDevice(Device):
     ) -> None:
         """Append an input block at its device times; ``after`` frames were captured after
         its last frame by ``now_ns``."""
-        n = block.shape[0]
-        self._input_read += n
         if not self._dac.started:
             return  # no device time yet: nothing to place it at
-        if overflowed:
-            self._input_obs.clear()  # frames were lost: the old offset no longer holds
         last_time = self._dac.frame_at(now_ns) - after
-        obs = last_time - (self._input_read - 1)
-        window = self._input_obs
-        window.append((now_ns, obs))
-        while window[0][0] < now_ns - INPUT_WINDOW_S * 1e9:
-            window.popleft()
-        best = min(o for _, o in window)
-        if (
-            self._input_offset is None
-            or abs(best - self._input_offset) > INPUT_REANCHOR_S * self.rate
-        ):
-            if self._input_offset is not None:
-                self.input_reanchors += 1
-            self._input_offset = best
-        start = self._input_offset + self._input_read - n
+        placed, jump = self.input_placement.place(block, now_ns, last_time, overflowed)
         ring = self.input_ring
-        if start > ring.end:
-            ring.append_silence(start - ring.end)
-        elif start < ring.end:
-            block = block[ring.end - start :]
-        if block.shape[0]:
-            ring.append(block)
+        for start, frames in placed:
+            if start > ring.end:
+                ring.append_silence(start - ring.end)
+            elif start < ring.end:
+                frames = frames[ring.end - start :]
+            if frames.shape[0]:
+                ring.append(frames)
+        if jump:
+            self._notices.append(
+                DeviceNotice(
+                    "clock_discontinuity",
+                    self._now_locked(),
+                    {"jump": jump, "source": "adc"},
+                )
+            )
 
     # -- recording -------------------------------------------------------------------------------
 
@@ -455,8 +439,10 @@ class SoundcardDevice(Device):
             else "portaudio",
             "input": self.input_error is None,
             "input_error": self.input_error,
-            "input_offset_frames": self._input_offset,
-            "input_reanchors": self.input_reanchors,
+            "input_offset_frames": self.input_placement.offset,
+            "input_reanchors": self.input_placement.reanchors,
+            "input_gaps": self.input_placement.gaps,
+            "input_frames_lost": self.input_placement.frames_lost,
         }
 
     def service(self) -> list[DeviceNotice]:
