@@ -265,12 +265,9 @@ trio.run(main)
 """
 
 
-async def echo_floor(seconds: float) -> list[int]:
-    """Round trips (ns) at 60 Hz through a bare trio echo server from a bare trio client.
-
-    No protocol, no server logic: what one wake-up of each side costs on this machine now, the
-    floor under the get_time figures (both ends of the real path are trio processes too).
-    """
+@contextlib.contextmanager
+def echo_server() -> Iterator[tuple[socket.socket, int]]:
+    """Start the bare echo server; yield a connected non-blocking socket and its process id."""
     proc = subprocess.Popen([sys.executable, "-c", ECHO_SERVER], stdout=subprocess.PIPE)
     try:
         assert proc.stdout is not None  # stdout=PIPE
@@ -278,24 +275,39 @@ async def echo_floor(seconds: float) -> list[int]:
         sock = socket.create_connection(("127.0.0.1", port))
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         sock.setblocking(False)
-        samples: list[int] = []
-        tick = trio.current_time()
         with sock:
-            for _ in range(round(seconds * POLL_HZ)):
-                tick += 1.0 / POLL_HZ
-                await trio.sleep_until(tick)
-                t0 = time.perf_counter_ns()
-                sock.send(bytes(30))
-                while True:
-                    try:
-                        sock.recv(65536)
-                        break
-                    except BlockingIOError:
-                        await trio.lowlevel.wait_readable(sock)
-                samples.append(time.perf_counter_ns() - t0)
-        return samples
+            yield sock, proc.pid
     finally:
         proc.wait(5)
+
+
+async def echo_round_trip(sock: socket.socket) -> None:
+    """One request and its answer through the bare echo server."""
+    sock.send(bytes(30))
+    while True:
+        try:
+            sock.recv(65536)
+            return
+        except BlockingIOError:
+            await trio.lowlevel.wait_readable(sock)
+
+
+async def echo_floor(seconds: float) -> list[int]:
+    """Round trips (ns) at 60 Hz through a bare trio echo server from a bare trio client.
+
+    No protocol, no server logic: what one wake-up of each side costs on this machine now, the
+    floor under the get_time figures (both ends of the real path are trio processes too).
+    """
+    samples: list[int] = []
+    tick = trio.current_time()
+    with echo_server() as (sock, _):
+        for _ in range(round(seconds * POLL_HZ)):
+            tick += 1.0 / POLL_HZ
+            await trio.sleep_until(tick)
+            t0 = time.perf_counter_ns()
+            await echo_round_trip(sock)
+            samples.append(time.perf_counter_ns() - t0)
+    return samples
 
 
 def cpu_ns(pid: int) -> int | None:
@@ -331,33 +343,14 @@ async def get_time_cpu(host: str, port: int, server_pid: int | None, calls: int)
 
 async def echo_cpu(calls: int) -> tuple[str, str]:
     """Client and server CPU µs per round trip of the bare trio echo (as :func:`echo_floor`)."""
-    proc = subprocess.Popen([sys.executable, "-c", ECHO_SERVER], stdout=subprocess.PIPE)
-    try:
-        assert proc.stdout is not None  # stdout=PIPE
-        port = int(proc.stdout.readline())
-        sock = socket.create_connection(("127.0.0.1", port))
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        sock.setblocking(False)
-
-        async def round_trip() -> None:
-            sock.send(bytes(30))
-            while True:
-                try:
-                    sock.recv(65536)
-                    return
-                except BlockingIOError:
-                    await trio.lowlevel.wait_readable(sock)
-
-        with sock:
-            for _ in range(min(calls, 200)):  # warm up
-                await round_trip()
-            s0, c0 = cpu_ns(proc.pid), time.process_time_ns()
-            for _ in range(calls):
-                await round_trip()
-            c1, s1 = time.process_time_ns(), cpu_ns(proc.pid)
-        return _per_call_us(c0, c1, calls), _per_call_us(s0, s1, calls)
-    finally:
-        proc.wait(5)
+    with echo_server() as (sock, pid):
+        for _ in range(min(calls, 200)):  # warm up
+            await echo_round_trip(sock)
+        s0, c0 = cpu_ns(pid), time.process_time_ns()
+        for _ in range(calls):
+            await echo_round_trip(sock)
+        c1, s1 = time.process_time_ns(), cpu_ns(pid)
+    return _per_call_us(c0, c1, calls), _per_call_us(s0, s1, calls)
 
 
 def run(host: str, port: int, args: argparse.Namespace, server_pid: int | None = None) -> None:
