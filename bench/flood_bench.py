@@ -303,7 +303,7 @@ def main() -> int:
 
     with contextlib.ExitStack() as stack:
         host, port = (
-            parse_server(args.server) if args.server else stack.enter_context(server_running())
+            parse_server(args.server) if args.server else stack.enter_context(server_running())[:2]
         )
         load = os.getloadavg()[0]
         print(

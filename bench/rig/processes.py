@@ -152,14 +152,16 @@ def start_server(
 
 
 @contextlib.contextmanager
-def server_running(args: Sequence[str] = ("--device", "loopback")) -> Iterator[tuple[str, int]]:
+def server_running(
+    args: Sequence[str] = ("--device", "loopback"),
+) -> Iterator[tuple[str, int, int]]:
     """``decface server ARGS`` on a free port for the length of a ``with`` block (its log in a
-    temporary folder, shown if it fails to start); yields (host, port)."""
+    temporary folder, shown if it fails to start); yields (host, port, its process id)."""
     with tempfile.TemporaryDirectory(prefix="decface-server-") as tmp:
         proc, address = start_server(Path(tmp), args)
         try:
             host, port = address.rsplit(":", 1)
-            yield host, int(port)
+            yield host, int(port), proc.pid
         finally:
             stop_processes([proc])
 
