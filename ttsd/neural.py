@@ -37,13 +37,12 @@ model gives no phoneme alignment), ``no-speech`` (text with no speakable words).
 
 from __future__ import annotations
 
-import ctypes
 import importlib.util
 import json
 import os
 import re
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -54,8 +53,9 @@ from protocol.phones import Phone
 from protocol.tts_ops import DEFAULT_RATE_WPM
 from ttsd.engines import engine_input
 from ttsd.frontend import split_sentences
-from ttsd.ipa_phones import COMMA, PERIOD, AlignedPhones, alignment_phones
+from ttsd.ipa_phones import COMMA, EDGE, PERIOD, AlignedPhones, alignment_phones
 from ttsd.lexicon import cache_dir
+from ttsd.neural_parts import FIRST_PHONEMES, Part, cut_sentence, next_limit
 from ttsd.phonemes import SILENCE
 from ttsd.voices import VOICES
 
@@ -293,11 +293,7 @@ class PiperSpeaker:
                 "phoneme models map to Table 3",
                 "model",
             )
-        options = onnxruntime.SessionOptions()
-        # idle pool threads sleep instead of spinning: the cores are shared with the audio
-        # server and the faces' frame loops
-        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        options.enable_cpu_mem_arena = False  # buffers are given back between sentences
+        options = session_options(onnxruntime)
         session = None
         for attempt in range(2):
             source = _aligned_model(model_path)
@@ -322,30 +318,87 @@ class PiperSpeaker:
             frozenset(config.phoneme_id_map),
         )
 
-    def sentences(
-        self, text: str, length_scale: float, *, first_word: int = 0
-    ) -> Iterator[tuple[np.ndarray, AlignedPhones]]:
-        """Each sentence Piper makes of ``text``: float32 samples at :attr:`sample_rate` and
-        their Table-3 phones.  Raises :class:`NeuralVoiceError` (``alignment``) for a sentence
-        the model gives no alignment of."""
-        from piper.config import SynthesisConfig
+    def phonemize(self, text: str) -> list[list[str]]:
+        """``text`` as espeak-ng IPA code points, sentence by sentence, as the model reads it
+        (piper-tts's phonemizer)."""
+        return [list(p) for p in self.voice.phonemize(text) if p]
 
-        syn = SynthesisConfig(length_scale=length_scale, volume=VOLUME)
-        word = first_word
-        for chunk in self.voice.synthesize(text, syn_config=syn, include_alignments=True):
-            audio = np.asarray(chunk.audio_float_array, dtype=np.float32).reshape(-1)
-            if not chunk.phoneme_alignments:
-                raise NeuralVoiceError(
-                    f"voice {self.name} gave no phoneme alignment for "
-                    f"{''.join(chunk.phonemes)!r}: the face could not follow it",
-                    "alignment",
-                )
-            aligned = alignment_phones(
-                [(a.phoneme, int(a.num_samples)) for a in chunk.phoneme_alignments],
-                first_word=word,
+    def speak(
+        self, phonemes: list[str], length_scale: float, lookahead: Sequence[str] = ()
+    ) -> tuple[np.ndarray, list[tuple[str, int]]]:
+        """The model's raw float32 audio for ``phonemes`` (one piece, spoken from Piper's
+        sentence start ``^`` to its end ``$``) and how many samples each phoneme lasts, those
+        two included: the model's duration output (its hops, ``w_ceil``) summed per phoneme
+        over its ids and the pad after each, as piper-tts's own alignment does.  A phoneme the
+        model has no id for is skipped (as Piper skips it) and lasts 0.  With a ``lookahead``
+        (the next word) the model reads it too, after a word break, and the audio ends in the
+        middle of that break (with a :data:`FADE_S` fade): no ``$`` then.  Raises
+        :class:`NeuralVoiceError` (``alignment``) when the model gives no durations for them."""
+        from piper.config import SynthesisConfig
+        from piper.const import BOS, EOS, PAD
+
+        id_map = self.voice.config.phoneme_id_map
+        pad = list(id_map.get(PAD, []))
+        ids: list[int] = []
+        spans: list[tuple[str, int]] = []  # (phoneme, its id count)
+        tail = (" ", *lookahead) if lookahead else ()
+        for phoneme in (BOS, *phonemes, *tail, EOS):
+            own = list(id_map.get(phoneme, []))
+            if own and phoneme != EOS:
+                own += pad
+            ids += own
+            spans.append((phoneme, len(own)))
+        syn = SynthesisConfig(length_scale=length_scale)
+        audio, hops = self.voice.phoneme_ids_to_audio(ids, syn, include_alignments=True)
+        if hops is None or len(hops) != len(ids):
+            raise NeuralVoiceError(
+                f"voice {self.name} gave no phoneme alignment for {''.join(phonemes)!r}: "
+                "the face could not follow it",
+                "alignment",
             )
-            word += aligned.words
-            yield _fit(audio, aligned)
+        counts = np.concatenate(([0], np.cumsum(np.asarray(hops, dtype=np.int64))))
+        alignment: list[tuple[str, int]] = []
+        at = 0
+        for phoneme, n in spans:
+            alignment.append((phoneme, int(counts[at + n] - counts[at])))
+            at += n
+        out = np.asarray(audio, dtype=np.float32).reshape(-1)
+        if not lookahead:
+            return out, alignment
+        keep = alignment[: len(phonemes) + 2]  # ^, the piece, the break
+        keep[-1] = (" ", keep[-1][1] // 2)
+        end = min(len(out), sum(n for _, n in keep))
+        out = out[:end].copy()
+        fade = min(end, max(1, round(FADE_S * self.sample_rate)))
+        out[end - fade :] *= np.linspace(1.0, 0.0, fade, dtype=np.float32)
+        return out, keep
+
+
+def cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def session_options(onnxruntime: Any) -> Any:
+    """The onnxruntime session options a Piper model runs with (measured with
+    ``bench/tts_bench.py --voice joe``): one operator at a time (a VITS graph is a chain) on a
+    pool of one thread per core; every graph optimization; and the CPU memory arena kept, so
+    the working buffers of one piece are reused by the next instead of being mapped and
+    zeroed afresh by the kernel each time (without it the model spent about 40 % more CPU
+    time; the arena stays as large as the longest piece, which
+    :data:`ttsd.neural_parts.MOST_PHONEMES` bounds).  Idle pool threads sleep instead of
+    spinning: the cores are shared with the audio server and the faces' frame loops."""
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = cores()
+    options.inter_op_num_threads = 1
+    options.execution_mode = onnxruntime.ExecutionMode.ORT_SEQUENTIAL
+    options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.enable_cpu_mem_arena = True
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    return options
 
 
 def _fit(audio: np.ndarray, aligned: AlignedPhones) -> tuple[np.ndarray, AlignedPhones]:
@@ -365,14 +418,20 @@ def _fit(audio: np.ndarray, aligned: AlignedPhones) -> tuple[np.ndarray, Aligned
 
 
 def set_pauses(
-    audio: np.ndarray, aligned: AlignedPhones, targets: dict[str, int], sample_rate: int
+    audio: np.ndarray,
+    aligned: AlignedPhones,
+    targets: dict[str, int],
+    sample_rate: int,
+    most: dict[str, int] | None = None,
 ) -> tuple[np.ndarray, AlignedPhones]:
     """``audio`` and its phones with every silence of a kind in ``targets`` (:data:`COMMA` for
     a comma's, :data:`PERIOD` for a sentence end's) made exactly ``targets[kind]`` samples
-    long: a longer one loses its middle (cross-faded over :data:`FADE_S`), a shorter one gets
-    digital silence in its middle; the phones after it move with it.  Pure."""
-    if not targets:
+    long, and every one of a kind in ``most`` at most ``most[kind]``: a longer one loses its
+    middle (cross-faded over :data:`FADE_S`), a shorter one gets digital silence in its middle;
+    the phones after it move with it.  Pure."""
+    if not targets and not most:
         return audio, aligned
+    most = most or {}
     rate_fade = max(1, round(FADE_S * sample_rate))
     pieces: list[np.ndarray] = []
     phones: list[Phone] = []
@@ -382,6 +441,8 @@ def set_pauses(
     for i, p in enumerate(aligned.phones):
         kind = aligned.pauses.get(i)
         want = targets.get(kind) if kind is not None else None
+        if kind in most:
+            want = min(most[kind], p.duration)
         if want is None or want == p.duration:
             new = Phone(p.symbol, p.start + shift, p.duration, p.stress, p.word)
         else:
@@ -470,29 +531,6 @@ def plan(
     return pieces
 
 
-#: A sentence longer than this many words is spoken clause by clause (cut after its commas,
-#: semicolons and colons, clauses joined up to this length): the model's working memory grows
-#: with the length of what it speaks at once, and the first clause sounds sooner.
-CLAUSE_WORDS: Final[int] = 12
-
-_CLAUSE_END = re.compile(r"(?<=[,;:])\s+")
-
-
-def clauses(text: str, max_words: int = CLAUSE_WORDS) -> list[str]:
-    """``text`` (one sentence) as the pieces the model speaks at once: itself when it has at
-    most ``max_words`` words, else cut after its ``, ; :`` into runs of clauses of at most
-    ``max_words`` words (a longer clause stays whole).  Pure."""
-    if len(text.split()) <= max_words:
-        return [text]
-    out: list[str] = []
-    for clause in _CLAUSE_END.split(text):
-        if out and len(out[-1].split()) + len(clause.split()) <= max_words:
-            out[-1] = f"{out[-1]} {clause}"
-        else:
-            out.append(clause)
-    return out
-
-
 @dataclass(slots=True)
 class Sentence:
     """One sentence spoken: int16 ``samples`` at ``sample_rate`` and the ``phones`` indexing
@@ -525,31 +563,25 @@ def stream(
     return _sentences(speaker, pieces, warnings, sample_rate, scale_phones, to_device_rate)
 
 
-def _give_back_memory() -> None:
-    """Return the model's freed working buffers to the system (glibc's ``malloc_trim``; the
-    model allocates tens of MB per sentence, which malloc would otherwise keep)."""
-    global _TRIM
-    if _TRIM is None:
-        try:
-            _TRIM = ctypes.CDLL("libc.so.6").malloc_trim
-        except (OSError, AttributeError):
-            _TRIM = False
-    if _TRIM:
-        _TRIM(0)
+#: At a seam inside a sentence (:mod:`ttsd.neural_parts`), the most silence kept of the piece
+#: before's end (the model's ``$``) and of the piece after's start (its ``^``), seconds: the
+#: model closes and opens each piece as an utterance, with silence a speaker would not make
+#: between two words; what is kept is the last phone's decay and the next one's onset.
+SEAM_OUT_S: Final[float] = 0.025
+SEAM_IN_S: Final[float] = 0.015
+#: The silence kinds of a seam's two sides (beside :data:`ttsd.ipa_phones.PAUSE_KINDS`).
+SEAM_OUT: Final[str] = "SI>"
+SEAM_IN: Final[str] = "SI<"
 
 
-_TRIM: Any = None
-
-
-def _renumber(aligned: AlignedPhones, first_word: int) -> AlignedPhones:
-    """``aligned`` with its words numbered from ``first_word``."""
-    low = min((p.word for p in aligned.phones if p.word >= 0), default=0)
-    aligned.phones = [
-        p
-        if p.word < 0
-        else Phone(p.symbol, p.start, p.duration, p.stress, p.word - low + first_word)
-        for p in aligned.phones
-    ]
+def _mark_seams(aligned: AlignedPhones, part: Part) -> AlignedPhones:
+    """``aligned`` with its edge silences at a seam marked :data:`SEAM_IN` / :data:`SEAM_OUT`
+    (a comma's silence stays a comma's: the speaker pauses there)."""
+    last = len(aligned.phones) - 1
+    if part.joins_before and aligned.pauses.get(0) == EDGE:
+        aligned.pauses[0] = SEAM_IN
+    if part.joins_after and last > 0 and aligned.pauses.get(last) == EDGE:
+        aligned.pauses[last] = SEAM_OUT
     return aligned
 
 
@@ -561,28 +593,42 @@ def _sentences(
     scale_phones: Any,
     to_device_rate: Any,
 ) -> Iterator[Sentence]:
+    """Each piece of each sentence the model speaks (:func:`ttsd.neural_parts.cut_sentence`:
+    the first short, so it sounds at once), at ``sample_rate``.  Piper normalizes each sentence
+    to full scale; here a sentence's first piece sets its gain and the later pieces keep it
+    (lowered only where they would clip), so a sentence keeps one level across its seams."""
     word = 0
     spoke = False
+    limit = FIRST_PHONEMES
+    rate = speaker.sample_rate
+    most = {SEAM_OUT: round(SEAM_OUT_S * rate), SEAM_IN: round(SEAM_IN_S * rate)}
     for piece in pieces:
         scale = speaker.length_scale * NATIVE_WPM / piece.rate_wpm
         targets: dict[str, int] = {}
         if piece.comma_ms is not None:
-            targets[COMMA] = round(piece.comma_ms * speaker.sample_rate / 1000)
+            targets[COMMA] = round(piece.comma_ms * rate / 1000)
         if piece.period_ms is not None:
-            targets[PERIOD] = round(piece.period_ms * speaker.sample_rate / 1000)
-        spoken = (a for part in clauses(piece.text) for a in speaker.sentences(part, scale))
-        for audio, aligned in spoken:
-            aligned = _renumber(aligned, word)
-            word += aligned.words
-            audio, aligned = set_pauses(audio, aligned, targets, speaker.sample_rate)
-            pcm = np.clip(np.rint(audio * 32767.0), -32767, 32767)
-            samples = to_device_rate(pcm, speaker.sample_rate, sample_rate)
-            phones = scale_phones(aligned.phones, speaker.sample_rate, sample_rate, len(samples))
-            told = warnings + aligned.warnings
-            warnings = []
-            spoke = True
-            _give_back_memory()
-            yield Sentence(samples, phones, sample_rate, piece.text, told)
+            targets[PERIOD] = round(piece.period_ms * rate / 1000)
+        for phonemes in speaker.phonemize(piece.text):
+            gain: float | None = None
+            for part in cut_sentence(phonemes, limit):
+                limit = next_limit(part)
+                raw, alignment = speaker.speak(part.phonemes, scale, part.lookahead)
+                aligned = alignment_phones(alignment, first_word=word)
+                word += aligned.words
+                audio, aligned = _fit(raw, _mark_seams(aligned, part))
+                peak = float(np.abs(audio).max()) if len(audio) else 0.0
+                if peak > 1e-8:
+                    gain = VOLUME / peak if gain is None else min(gain, 1.0 / peak)
+                    audio = np.clip(audio * np.float32(gain), -1.0, 1.0)
+                audio, aligned = set_pauses(audio, aligned, targets, rate, most)
+                pcm = np.rint(audio * np.float32(32767.0))
+                samples = to_device_rate(pcm, rate, sample_rate)
+                phones = scale_phones(aligned.phones, rate, sample_rate, len(samples))
+                told = warnings + aligned.warnings
+                warnings = []
+                spoke = True
+                yield Sentence(samples, phones, sample_rate, piece.text, told)
     if not spoke:
         raise NeuralVoiceError(
             "the text has no speakable words (the model read nothing)", "no-speech"

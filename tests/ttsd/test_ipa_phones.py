@@ -19,7 +19,7 @@ from ttsd.ipa_phones import (
     alignment_phones,
     uncovered,
 )
-from ttsd.neural import NeuralVoiceError, clauses, plan, set_pauses
+from ttsd.neural import NeuralVoiceError, plan, set_pauses
 from ttsd.phonemes import PHONEMES
 
 #: "First, a few" as piper-tts 1.8 aligned it with en_US joe (medium): (phoneme, samples).
@@ -153,20 +153,3 @@ def test_a_text_with_no_speakable_words_is_refused(text):
     with pytest.raises(NeuralVoiceError) as err:
         plan(text, "joe", 180, None, None, [])
     assert err.value.kind == "no-speech" and "no speakable words" in str(err.value)
-
-
-def test_a_long_sentence_is_spoken_clause_by_clause():
-    short = "Every night the keeper climbed the stairs, and watched."
-    assert clauses(short) == [short]
-    long = (
-        "Every night the keeper climbed the narrow stairs, trimmed the wick, and watched "
-        "the beam sweep across the dark water; then he slept."
-    )
-    parts = clauses(long, 8)
-    assert " ".join(parts) == long
-    assert parts == [
-        "Every night the keeper climbed the narrow stairs,",
-        "trimmed the wick,",
-        "and watched the beam sweep across the dark water;",
-        "then he slept.",
-    ]  # "trimmed the wick," and the next clause would be 12 words together

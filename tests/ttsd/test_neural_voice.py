@@ -112,6 +112,45 @@ def test_joe_streams_sentences_whose_phones_index_the_audio_at_the_device_rate()
     assert np.abs(samples[: stream[0].end]).max() < np.abs(samples).max() / 4
 
 
+def test_a_sentence_sounds_from_a_short_first_piece_and_its_seams_hold_no_pause():
+    text = "Please check the results before the meeting starts."
+    items = list(api.stream(text, voice="joe", sample_rate=16000))
+    chunks = [i for i in items if isinstance(i, api.PhonesChunk)]
+    assert len(chunks) >= 2  # one sentence, spoken in pieces, each piece's phones first
+    first_audio = next(i for i, x in enumerate(items) if isinstance(x, api.AudioChunk))
+    assert items.index(chunks[1]) > first_audio  # the first piece sounds before the next exists
+    stream = [p for c in chunks for p in c.phones]
+    check_phones(stream)  # contiguous from 0 across the seams
+    samples = np.concatenate([a.samples for a in items if isinstance(a, api.AudioChunk)])
+    assert stream[-1].end == len(samples)
+    words = sorted({p.word for p in stream if p.word >= 0})
+    assert words == list(range(8))  # numbered on across the pieces
+    first = chunks[0].phones
+    assert first[-1].end <= 1.3 * 16000 and max(p.word for p in first) <= 3
+    # at each seam, no more silence than a stop's closure (the model's own pause at the end of
+    # an utterance is 60 ms or more)
+    for c in chunks[1:]:
+        before = max(p.end for p in stream if p.end <= c.phones[0].start and p.symbol != "SI")
+        after = next(p.start for p in c.phones if p.symbol != "SI")
+        assert after - before <= 0.05 * 16000
+    # the piece's last word is not lengthened as an utterance's last (the model reads the word
+    # after it too): the first piece ends in speech, not in the model's final silence
+    assert first[-1].symbol != "SI"
+
+
+def test_speak_reads_a_lookahead_word_and_ends_in_the_break_before_it():
+    speaker = neural.load("joe")
+    phonemes = speaker.phonemize("Please check the results.")[0]
+    piece, word = phonemes[:12], phonemes[13:15]
+    assert "".join(piece) == "plˈiːz tʃˈɛk" and "".join(word) == "ðə"
+    audio, alignment = speaker.speak(piece, 1.0, word)
+    assert [a for a, _ in alignment] == ["^", *piece, " "]  # no $: the audio ends in the break
+    assert sum(n for _, n in alignment) == len(audio)
+    assert abs(float(audio[-1])) < 1e-3  # faded out
+    whole, full = speaker.speak(piece, 1.0)
+    assert [a for a, _ in full] == ["^", *piece, "$"] and sum(n for _, n in full) == len(whole)
+
+
 def test_joe_speaks_at_the_rate_asked_for_and_sets_the_pauses():
     slow = api.synthesize("One, two.", voice="joe", rate_wpm=100, sample_rate=8000)
     fast = api.synthesize("One, two.", voice="joe", rate_wpm=400, sample_rate=8000)
