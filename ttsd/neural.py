@@ -53,9 +53,9 @@ from protocol.phones import Phone
 from protocol.tts_ops import DEFAULT_RATE_WPM
 from ttsd.engines import engine_input
 from ttsd.frontend import split_sentences
-from ttsd.ipa_phones import COMMA, EDGE, PERIOD, AlignedPhones, alignment_phones
+from ttsd.ipa_phones import COMMA, PERIOD, AlignedPhones, alignment_phones
 from ttsd.lexicon import cache_dir
-from ttsd.neural_parts import FIRST_PHONEMES, Part, cut_sentence, next_limit
+from ttsd.neural_parts import FIRST_PHONEMES, cut_sentence, next_limit
 from ttsd.phonemes import SILENCE
 from ttsd.voices import VOICES
 
@@ -418,20 +418,14 @@ def _fit(audio: np.ndarray, aligned: AlignedPhones) -> tuple[np.ndarray, Aligned
 
 
 def set_pauses(
-    audio: np.ndarray,
-    aligned: AlignedPhones,
-    targets: dict[str, int],
-    sample_rate: int,
-    most: dict[str, int] | None = None,
+    audio: np.ndarray, aligned: AlignedPhones, targets: dict[str, int], sample_rate: int
 ) -> tuple[np.ndarray, AlignedPhones]:
     """``audio`` and its phones with every silence of a kind in ``targets`` (:data:`COMMA` for
     a comma's, :data:`PERIOD` for a sentence end's) made exactly ``targets[kind]`` samples
-    long, and every one of a kind in ``most`` at most ``most[kind]``: a longer one loses its
-    middle (cross-faded over :data:`FADE_S`), a shorter one gets digital silence in its middle;
-    the phones after it move with it.  Pure."""
-    if not targets and not most:
+    long: a longer one loses its middle (cross-faded over :data:`FADE_S`), a shorter one gets
+    digital silence in its middle; the phones after it move with it.  Pure."""
+    if not targets:
         return audio, aligned
-    most = most or {}
     rate_fade = max(1, round(FADE_S * sample_rate))
     pieces: list[np.ndarray] = []
     phones: list[Phone] = []
@@ -441,8 +435,6 @@ def set_pauses(
     for i, p in enumerate(aligned.phones):
         kind = aligned.pauses.get(i)
         want = targets.get(kind) if kind is not None else None
-        if kind in most:
-            want = min(most[kind], p.duration)
         if want is None or want == p.duration:
             new = Phone(p.symbol, p.start + shift, p.duration, p.stress, p.word)
         else:
@@ -563,26 +555,48 @@ def stream(
     return _sentences(speaker, pieces, warnings, sample_rate, scale_phones, to_device_rate)
 
 
-#: At a seam inside a sentence (:mod:`ttsd.neural_parts`), the most silence kept of the piece
-#: before's end (the model's ``$``) and of the piece after's start (its ``^``), seconds: the
-#: model closes and opens each piece as an utterance, with silence a speaker would not make
-#: between two words; what is kept is the last phone's decay and the next one's onset.
+#: At a seam inside a sentence (:mod:`ttsd.neural_parts`), the most near-silence kept after a
+#: piece's last sound and before the next piece's first, seconds.  The model closes and opens
+#: each piece as an utterance, with silence a speaker would not make between two words (60 ms
+#: or more, and its alignment puts part of it in the phones beside it); what is kept is about
+#: a stop's closure in running speech, the two together.
 SEAM_OUT_S: Final[float] = 0.025
 SEAM_IN_S: Final[float] = 0.015
-#: The silence kinds of a seam's two sides (beside :data:`ttsd.ipa_phones.PAUSE_KINDS`).
-SEAM_OUT: Final[str] = "SI>"
-SEAM_IN: Final[str] = "SI<"
+#: What is sound at a seam: above this fraction of the piece's peak (as :data:`NATIVE_WPM`
+#: measures speech).
+SEAM_QUIET: Final[float] = 0.02
 
 
-def _mark_seams(aligned: AlignedPhones, part: Part) -> AlignedPhones:
-    """``aligned`` with its edge silences at a seam marked :data:`SEAM_IN` / :data:`SEAM_OUT`
-    (a comma's silence stays a comma's: the speaker pauses there)."""
-    last = len(aligned.phones) - 1
-    if part.joins_before and aligned.pauses.get(0) == EDGE:
-        aligned.pauses[0] = SEAM_IN
-    if part.joins_after and last > 0 and aligned.pauses.get(last) == EDGE:
-        aligned.pauses[last] = SEAM_OUT
-    return aligned
+def trim_seam(
+    audio: np.ndarray, aligned: AlignedPhones, sample_rate: int, *, start: bool, end: bool
+) -> tuple[np.ndarray, AlignedPhones]:
+    """``audio`` (one piece) and its phones with the near-silence before its first sound cut
+    to :data:`SEAM_IN_S` (``start``: it continues a piece) and after its last to
+    :data:`SEAM_OUT_S` (``end``: a piece continues it), faded over :data:`FADE_S` where cut;
+    the phones cut with it, from 0.  Pure."""
+    n = len(audio)
+    level = np.abs(audio)
+    loud = np.flatnonzero(level > SEAM_QUIET * level.max()) if n else level[:0]
+    if not len(loud) or not (start or end):
+        return audio, aligned
+    lo = max(0, int(loud[0]) - round(SEAM_IN_S * sample_rate)) if start else 0
+    hi = min(n, int(loud[-1]) + 1 + round(SEAM_OUT_S * sample_rate)) if end else n
+    phones: list[Phone] = []
+    pauses: dict[int, str] = {}
+    for i, p in enumerate(aligned.phones):
+        a, b = max(p.start, lo), min(p.end, hi)
+        if b > a:
+            if i in aligned.pauses:
+                pauses[len(phones)] = aligned.pauses[i]
+            phones.append(Phone(p.symbol, a - lo, b - a, p.stress, p.word))
+    out = audio[lo:hi].copy()
+    fade = min(len(out), max(1, round(FADE_S * sample_rate)))
+    ramp = np.linspace(0.0, 1.0, fade, dtype=np.float32)
+    if lo > 0:
+        out[:fade] *= ramp
+    if hi < n:
+        out[len(out) - fade :] *= ramp[::-1]
+    return out, AlignedPhones(phones, pauses, aligned.words, aligned.warnings)
 
 
 def _sentences(
@@ -601,7 +615,6 @@ def _sentences(
     spoke = False
     limit = FIRST_PHONEMES
     rate = speaker.sample_rate
-    most = {SEAM_OUT: round(SEAM_OUT_S * rate), SEAM_IN: round(SEAM_IN_S * rate)}
     for piece in pieces:
         scale = speaker.length_scale * NATIVE_WPM / piece.rate_wpm
         targets: dict[str, int] = {}
@@ -616,12 +629,15 @@ def _sentences(
                 raw, alignment = speaker.speak(part.phonemes, scale, part.lookahead)
                 aligned = alignment_phones(alignment, first_word=word)
                 word += aligned.words
-                audio, aligned = _fit(raw, _mark_seams(aligned, part))
+                audio, aligned = _fit(raw, aligned)
                 peak = float(np.abs(audio).max()) if len(audio) else 0.0
                 if peak > 1e-8:
                     gain = VOLUME / peak if gain is None else min(gain, 1.0 / peak)
                     audio = np.clip(audio * np.float32(gain), -1.0, 1.0)
-                audio, aligned = set_pauses(audio, aligned, targets, rate, most)
+                audio, aligned = trim_seam(
+                    audio, aligned, rate, start=part.joins_before, end=part.joins_after
+                )
+                audio, aligned = set_pauses(audio, aligned, targets, rate)
                 pcm = np.rint(audio * np.float32(32767.0))
                 samples = to_device_rate(pcm, rate, sample_rate)
                 phones = scale_phones(aligned.phones, rate, sample_rate, len(samples))
@@ -652,6 +668,7 @@ __all__ = [
     "plan",
     "register_model",
     "set_pauses",
+    "trim_seam",
     "stream",
     "voice_map",
 ]

@@ -10,16 +10,17 @@ import json
 import numpy as np
 import pytest
 
-from protocol.phones import check_phones
+from protocol.phones import Phone, check_phones
 from ttsd.ipa_phones import (
     COMMA,
     EDGE,
     IPA_TABLE3,
     PERIOD,
+    AlignedPhones,
     alignment_phones,
     uncovered,
 )
-from ttsd.neural import NeuralVoiceError, plan, set_pauses
+from ttsd.neural import NeuralVoiceError, plan, set_pauses, trim_seam
 from ttsd.phonemes import PHONEMES
 
 #: "First, a few" as piper-tts 1.8 aligned it with en_US joe (medium): (phoneme, samples).
@@ -125,6 +126,26 @@ def test_pauses_are_set_to_exact_lengths_and_the_phones_move_with_them():
             after = next(p for p in moved.phones if p.symbol == before.symbol)
             assert after.duration == before.duration
             assert np.array_equal(out[after.start : after.end], audio[before.start : before.end])
+
+
+def test_a_seam_keeps_only_a_closure_of_silence_and_the_phones_follow():
+    rate = 1000  # samples: SEAM_IN_S 15, SEAM_OUT_S 25, FADE_S 4
+    audio = np.concatenate([np.zeros(100), np.full(200, 0.5), np.full(300, 0.001)])
+    audio = audio.astype(np.float32)
+    phones = [Phone("SI", 0, 120, 0, -1), Phone("AA", 120, 180, 1, 0), Phone("SI", 300, 300, 0, -1)]
+    aligned = AlignedPhones(phones, {0: EDGE, 2: EDGE}, 1)
+    out, cut = trim_seam(audio, aligned, rate, start=True, end=True)
+    check_phones(cut.phones)
+    assert len(out) == cut.samples == 15 + 200 + 25
+    # the first phone keeps what is left of its silence; the loud samples are the same
+    assert [(p.symbol, p.duration) for p in cut.phones] == [("SI", 35), ("AA", 180), ("SI", 25)]
+    assert cut.pauses == {0: EDGE, 2: EDGE} and cut.words == 1
+    assert np.array_equal(out[15:215], audio[100:300])
+    assert out[0] == 0 and out[-1] == 0  # faded where cut
+    alone, same = trim_seam(audio, aligned, rate, start=False, end=False)
+    assert alone is audio and same is aligned
+    head, _ = trim_seam(audio, aligned, rate, start=True, end=False)
+    assert len(head) == 600 - 100 + 15
 
 
 def test_plan_reads_inline_commands_as_a_sentence_voice_can():
