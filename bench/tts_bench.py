@@ -16,7 +16,8 @@ text to first audio as the time from the request to the first audio event of ``s
 to the ``utterance`` event of ``speak`` (announced just before the first samples are played),
 and the daemon's resident memory (VmRSS, and its peak VmHWM) after the runs (before the
 baseline's, which load the Klatt voices into it); Klatt paul in the same daemon is the
-baseline.  Also CPU seconds the daemon spent per second of speech: the figure least moved by
+baseline.  Also CPU seconds the daemon spent per second of speech, and its CPU time from the
+request to the first audio (all its threads; /proc's 10 ms ticks): the figures least moved by
 other load on a shared machine.  Targets for joe: RTF <= 0.1 on 2 cores, first audio <= 150 ms,
 <= 400 MB resident.
 
@@ -27,6 +28,7 @@ other load on a shared machine.  Targets for joe: RTF <= 0.1 on 2 cores, first a
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -131,9 +133,16 @@ async def _daemon_runs(
     import trio
 
     from ttsd.client import TtsClient
+    from ttsd.client_base import synthesize_args
 
     host, port = address.rsplit(":", 1)
-    out: dict[str, list[float]] = {"rtf": [], "cpu_rtf": [], "synth_first": [], "speak_first": []}
+    out: dict[str, list[float]] = {
+        "rtf": [],
+        "cpu_rtf": [],
+        "synth_first": [],
+        "synth_first_cpu": [],
+        "speak_first": [],
+    }
     async with (
         TtsClient.connect(host, int(port), client_name="bench") as tts,
         TtsClient.connect(host, int(port), client_name="bench-face") as face,
@@ -145,16 +154,28 @@ async def _daemon_runs(
             audio_s = len(got.samples) / sample_rate
             out["rtf"].append((time.perf_counter() - t0) / audio_s)
             out["cpu_rtf"].append((_cpu_s(pid) - cpu0) / audio_s)
+        args = synthesize_args(SENTENCE, voice=voice, sample_rate=sample_rate)
         for _ in range(max(runs, 9)):
+            # the request's stream read as it arrives (TtsClient.synthesize hands its events
+            # to on_chunk only once the whole reply is in)
             first: list[float] = []
+            send, recv = trio.open_memory_channel[tuple[str, dict[str, Any]]](math.inf)
 
-            def seen(name: str, body: dict[str, Any], first: list[float] = first) -> None:
-                if name == "audio" and not first:
-                    first.append(time.perf_counter())
+            async def watch(
+                recv: trio.MemoryReceiveChannel[tuple[str, dict[str, Any]]] = recv,
+                first: list[float] = first,
+            ) -> None:
+                async for name, _body in recv:
+                    if name == "audio" and not first:
+                        first += [time.perf_counter(), _cpu_s(pid)]
 
-            t0 = time.perf_counter()
-            await tts.synthesize(SENTENCE, voice=voice, sample_rate=sample_rate, on_chunk=seen)
+            async with trio.open_nursery() as nursery:
+                nursery.start_soon(watch)
+                t0, cpu0 = time.perf_counter(), _cpu_s(pid)
+                await tts.request("synthesize", args, stream_to=send)
+                send.close()
             out["synth_first"].append(first[0] - t0)
+            out["synth_first_cpu"].append(first[1] - cpu0)
         await face.subscribe()
         announced: dict[int, float] = {}
 
@@ -218,7 +239,8 @@ def daemon_bench(voice: str, runs: int, sample_rate: int, baseline: str = "paul"
         print(
             f"{v:8s} paragraph ({words} words): RTF {f['rtf']:.3f}, CPU-s per audio-s "
             f"{f['cpu_rtf']:.3f} (medians of {runs}); text to first audio: synthesize "
-            f"{f['synth_first'] * 1e3:.0f} ms (fastest {f['synth_first_min'] * 1e3:.0f}), "
+            f"{f['synth_first'] * 1e3:.0f} ms (fastest {f['synth_first_min'] * 1e3:.0f}; "
+            f"daemon CPU {f['synth_first_cpu'] * 1e3:.0f} ms), "
             f"speak {f['speak_first'] * 1e3:.0f} ms (fastest {f['speak_first_min'] * 1e3:.0f})"
         )
     print(

@@ -10,17 +10,20 @@ A model is loaded once per process (:func:`load`: once per daemon, not per reque
 so that it also outputs the number of 256-sample hops each phoneme id lasts (the ``w_ceil``
 tensor, piper's ``add_alignment_output``; the ``onnx`` package does it) — once, into ttsd's
 cache folder, so that a daemon does not hold the parsed graph besides the running one.  Then for
-each sentence piper-tts's ``PiperVoice.synthesize(text, include_alignments=True)`` gives the
-audio and, per phoneme, its sample count; :func:`ttsd.ipa_phones.alignment_phones` maps those
-phonemes to Table 3 (paper §3.1: the phonetic sequence given to the synchronization), and the
-audio and the phone boundaries are brought to the device rate (:func:`ttsd.recorded.
-to_device_rate`, :func:`ttsd.recorded.scale_phones`) — so the face, clips, exports and
-timelines see the same :class:`protocol.phones.Phone` stream as from the Klatt voices.
+each sentence piper-tts's phonemizer gives espeak-ng's IPA, :mod:`ttsd.neural_parts` cuts it
+into pieces (the first a few words, so it sounds at once), and for each piece the model
+(piper-tts's ``phoneme_ids_to_audio``) gives the audio and, per phoneme, its sample count;
+:func:`ttsd.ipa_phones.alignment_phones` maps those phonemes to Table 3 (paper §3.1: the
+phonetic sequence given to the synchronization), and the audio and the phone boundaries are
+brought to the device rate (:func:`device_samples`, :func:`ttsd.recorded.scale_phones`) — so
+the face, clips, exports and timelines see the same :class:`protocol.phones.Phone` stream as
+from the Klatt voices.
 
 What a ttsd voice honours, this one does too, or names in a warning:
 
-* streaming: sentence by sentence (:func:`ttsd.frontend.split_sentences`; Piper splits further
-  at espeak-ng's clause ends), each sentence's phones and audio before the next is synthesized;
+* streaming: piece by piece (:func:`ttsd.frontend.split_sentences`, Piper's sentences, then
+  :func:`ttsd.neural_parts.cut_sentence`), each piece's phones and audio before the next is
+  synthesized;
 * the rate, 75–600 words per minute, as Piper's length scale: :data:`NATIVE_WPM` / rate;
 * the comma and period pauses: when given (a request's ``comma_ms``/``period_ms``, an inline
   ``[:comma N]``/``[:period N]``), the model's silence at each comma (``, ; :``) and after each
@@ -49,6 +52,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from pcm.convert import to_int16
 from protocol.phones import Phone
 from protocol.tts_ops import DEFAULT_RATE_WPM
 from ttsd.engines import engine_input
@@ -383,13 +387,14 @@ def cores() -> int:
 
 
 def session_options(onnxruntime: Any) -> Any:
-    """The onnxruntime session options a Piper model runs with (measured with
-    ``bench/tts_bench.py --voice joe``): one operator at a time (a VITS graph is a chain) on a
-    pool of one thread per core; every graph optimization; and the CPU memory arena kept, so
-    the working buffers of one piece are reused by the next instead of being mapped and
-    zeroed afresh by the kernel each time (without it the model spent about 40 % more CPU
-    time; the arena stays as large as the longest piece, which
-    :data:`ttsd.neural_parts.MOST_PHONEMES` bounds).  Idle pool threads sleep instead of
+    """The onnxruntime session options a Piper model runs with: one operator at a time (a VITS
+    graph is a chain) on a pool of one thread per core; every graph optimization; the CPU
+    memory arena kept, so the working buffers of one piece are reused by the next instead of
+    being mapped and zeroed afresh by the kernel each time (without it the model took 10 to
+    40 % more CPU time here, mostly the kernel's); and no memory pattern (one block per input
+    length, which made the arena grow by 40 MB more on the same text for no speed measured).
+    The arena stays as large as the longest piece needs, which
+    :data:`ttsd.neural_parts.MOST_PHONEMES` bounds.  Idle pool threads sleep instead of
     spinning: the cores are shared with the audio server and the faces' frame loops."""
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads = cores()
@@ -397,6 +402,7 @@ def session_options(onnxruntime: Any) -> Any:
     options.execution_mode = onnxruntime.ExecutionMode.ORT_SEQUENTIAL
     options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
     options.enable_cpu_mem_arena = True
+    options.enable_mem_pattern = False
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     return options
 
@@ -547,12 +553,24 @@ def stream(
     """Speak ``text`` with neural voice ``name``, sentence by sentence, at ``sample_rate``.
     The voice is loaded and the text planned before the first sentence is made (errors then
     come before anything is yielded); raises :class:`NeuralVoiceError`."""
-    from ttsd.recorded import scale_phones, to_device_rate
-
     warnings: list[str] = []
     pieces = plan(text, name, rate_wpm, comma_ms, period_ms, warnings)
     speaker = load(name)
-    return _sentences(speaker, pieces, warnings, sample_rate, scale_phones, to_device_rate)
+    return _sentences(speaker, pieces, warnings, sample_rate)
+
+
+def device_samples(audio: np.ndarray, rate: int, device_rate: int) -> np.ndarray:
+    """Float samples (full scale 1.0) at ``rate`` as int16 at ``device_rate``: soxr's one-shot
+    resampler (its high-quality filter, no delay, as many samples as
+    :func:`pcm.convert.resample` makes), which costs a daemon under 1 MB where
+    ``scipy.signal`` (pcm's resampler) costs 76 MB of its 400, at about the same CPU time
+    (1 ms a second of speech, against the model's 140)."""
+    x = np.asarray(audio, dtype=np.float32)
+    if rate != device_rate and len(x):
+        import soxr
+
+        x = soxr.resample(x, rate, device_rate)
+    return to_int16(x, scale=32767.0)
 
 
 #: At a seam inside a sentence (:mod:`ttsd.neural_parts`), the most near-silence kept after a
@@ -604,13 +622,13 @@ def _sentences(
     pieces: list[Piece],
     warnings: list[str],
     sample_rate: int,
-    scale_phones: Any,
-    to_device_rate: Any,
 ) -> Iterator[Sentence]:
     """Each piece of each sentence the model speaks (:func:`ttsd.neural_parts.cut_sentence`:
     the first short, so it sounds at once), at ``sample_rate``.  Piper normalizes each sentence
     to full scale; here a sentence's first piece sets its gain and the later pieces keep it
     (lowered only where they would clip), so a sentence keeps one level across its seams."""
+    from ttsd.recorded import scale_phones  # (it brings the aligner's module: not at import)
+
     word = 0
     spoke = False
     limit = FIRST_PHONEMES
@@ -638,8 +656,7 @@ def _sentences(
                     audio, aligned, rate, start=part.joins_before, end=part.joins_after
                 )
                 audio, aligned = set_pauses(audio, aligned, targets, rate)
-                pcm = np.rint(audio * np.float32(32767.0))
-                samples = to_device_rate(pcm, rate, sample_rate)
+                samples = device_samples(audio, rate, sample_rate)
                 phones = scale_phones(aligned.phones, rate, sample_rate, len(samples))
                 told = warnings + aligned.warnings
                 warnings = []
@@ -660,6 +677,7 @@ __all__ = [
     "PiperSpeaker",
     "Sentence",
     "VoiceSpec",
+    "device_samples",
     "installed",
     "is_available",
     "is_neural",

@@ -319,3 +319,20 @@ def test_synth_and_render_speak_joe_and_write_its_timeline(tmp_path, capsys):
     )
     assert parse_timeline(clip_timeline.read_text())[0]
     assert main(["synth", "Hi.", "--voice", "paul", "--piper-model", "x.onnx", "-o", str(wav)]) == 2
+
+
+def test_joe_at_the_device_rate_does_not_load_scipy_signal():
+    """ttsd's memory bound: scipy.signal is 76 MB resident, soxr resamples joe's speech."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from ttsd import api; "
+        "s = api.synthesize('Hello there.', voice='joe', sample_rate=8000); "
+        "assert s.samples.size and s.phones[-1].end == s.samples.size; "
+        "print('scipy.signal' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == "False"
