@@ -531,8 +531,9 @@ def plan(
 
 @dataclass(slots=True)
 class Sentence:
-    """One sentence spoken: int16 ``samples`` at ``sample_rate`` and the ``phones`` indexing
-    them (from 0), the ``text`` the model read, and ``warnings``."""
+    """One piece of a sentence spoken (:mod:`ttsd.neural_parts`; a short sentence is one):
+    int16 ``samples`` at ``sample_rate`` and the ``phones`` indexing them (from 0), the
+    ``text`` of the sentence it is of, and ``warnings``."""
 
     samples: np.ndarray
     phones: list[Phone]
@@ -550,7 +551,7 @@ def stream(
     period_ms: float | None = None,
     sample_rate: int,
 ) -> Iterator[Sentence]:
-    """Speak ``text`` with neural voice ``name``, sentence by sentence, at ``sample_rate``.
+    """Speak ``text`` with neural voice ``name``, piece by piece, at ``sample_rate``.
     The voice is loaded and the text planned before the first sentence is made (errors then
     come before anything is yielded); raises :class:`NeuralVoiceError`."""
     warnings: list[str] = []
