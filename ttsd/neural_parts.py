@@ -27,8 +27,12 @@ from typing import Final
 
 #: The longest first piece, code points (under a second of speech at joe's pace).
 FIRST_PHONEMES: Final[int] = 20
-#: The longest piece (about 3 s of speech; the model's working memory grows with it).
-MOST_PHONEMES: Final[int] = 64
+#: The longest piece (about 5 s of speech: most sentences whole).  The model's working memory
+#: grows with it (the daemon stayed at 307 MB with 64); each seam costs the word read ahead and
+#: a call, so shorter pieces cost more (CPU per second of speech, the bench paragraph: 0.134
+#: spoken in whole sentences, 0.154 in pieces of at most 64, and 0.151 against 0.166 for at
+#: most 96 in a second run).
+MOST_PHONEMES: Final[int] = 96
 #: The shortest piece cut off (a short word or two): a shorter rest stays with its piece.
 LEAST_PHONEMES: Final[int] = 8
 
