@@ -16,7 +16,9 @@ text to first audio as the time from the request to the first audio event of ``s
 to the ``utterance`` event of ``speak`` (announced just before the first samples are played),
 and the daemon's resident memory (VmRSS, and its peak VmHWM) after the runs (before the
 baseline's, which load the Klatt voices into it); Klatt paul in the same daemon is the
-baseline.  Also CPU seconds the daemon spent per second of speech, and its CPU time from the
+baseline; and the same paragraph through ``ttsd.api.synthesize`` in the bench's own process
+(the daemon's code without its lowered thread priority).  Also CPU seconds the daemon spent per
+second of speech, and its CPU time from the
 request to the first audio (all its threads; /proc's 10 ms ticks): the figures least moved by
 other load on a shared machine.  Targets for joe: RTF <= 0.1 on 2 cores, first audio <= 150 ms,
 <= 400 MB resident.
@@ -247,7 +249,29 @@ def daemon_bench(voice: str, runs: int, sample_rate: int, baseline: str = "paul"
         f"ttsd resident after the {voice} runs: {rss:.0f} MB (peak {peak:.0f} MB); "
         f"after the {baseline} runs too: {rss_both:.0f} MB (peak {peak_both:.0f} MB)"
     )
+    wall, cpu = in_process_rtf(voice, runs, sample_rate)
+    print(
+        f"{voice} in this process (ttsd.api.synthesize, no daemon, the synthesis thread not "
+        f"lowered in priority): RTF {wall:.3f}, CPU-s per audio-s {cpu:.3f} (medians of {runs})"
+    )
     print("targets (joe): RTF <= 0.1, first audio <= 150 ms, <= 400 MB resident")
+
+
+def in_process_rtf(voice: str, runs: int, sample_rate: int) -> tuple[float, float]:
+    """The paragraph through :func:`ttsd.api.synthesize` here: (RTF, CPU-s per audio-s),
+    medians.  The daemon runs the same code in a worker thread at a lower priority
+    (``DaemonConfig.synth_nice``), which other load on a shared machine then slows."""
+    from ttsd import api
+
+    api.preload(voice)
+    walls, cpus = [], []
+    for _ in range(runs):
+        t0, c0 = time.perf_counter(), os.times()
+        speech = api.synthesize(PARAGRAPH, voice=voice, sample_rate=sample_rate)
+        c1 = os.times()
+        walls.append((time.perf_counter() - t0) / speech.duration_s)
+        cpus.append((c1.user + c1.system - c0.user - c0.system) / speech.duration_s)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 def main(argv: list[str] | None = None) -> int:
