@@ -10,17 +10,20 @@ A model is loaded once per process (:func:`load`: once per daemon, not per reque
 so that it also outputs the number of 256-sample hops each phoneme id lasts (the ``w_ceil``
 tensor, piper's ``add_alignment_output``; the ``onnx`` package does it) — once, into ttsd's
 cache folder, so that a daemon does not hold the parsed graph besides the running one.  Then for
-each sentence piper-tts's ``PiperVoice.synthesize(text, include_alignments=True)`` gives the
-audio and, per phoneme, its sample count; :func:`ttsd.ipa_phones.alignment_phones` maps those
-phonemes to Table 3 (paper §3.1: the phonetic sequence given to the synchronization), and the
-audio and the phone boundaries are brought to the device rate (:func:`ttsd.recorded.
-to_device_rate`, :func:`ttsd.recorded.scale_phones`) — so the face, clips, exports and
-timelines see the same :class:`protocol.phones.Phone` stream as from the Klatt voices.
+each sentence piper-tts's phonemizer gives espeak-ng's IPA, :mod:`ttsd.neural_parts` cuts it
+into pieces (the first a few words, so it sounds at once), and for each piece the model
+(piper-tts's ``phoneme_ids_to_audio``) gives the audio and, per phoneme, its sample count;
+:func:`ttsd.ipa_phones.alignment_phones` maps those phonemes to Table 3 (paper §3.1: the
+phonetic sequence given to the synchronization), and the audio and the phone boundaries are
+brought to the device rate (:func:`device_samples`, :func:`ttsd.recorded.scale_phones`) — so
+the face, clips, exports and timelines see the same :class:`protocol.phones.Phone` stream as
+from the Klatt voices.
 
 What a ttsd voice honours, this one does too, or names in a warning:
 
-* streaming: sentence by sentence (:func:`ttsd.frontend.split_sentences`; Piper splits further
-  at espeak-ng's clause ends), each sentence's phones and audio before the next is synthesized;
+* streaming: piece by piece (:func:`ttsd.frontend.split_sentences`, Piper's sentences, then
+  :func:`ttsd.neural_parts.cut_sentence`), each piece's phones and audio before the next is
+  synthesized;
 * the rate, 75–600 words per minute, as Piper's length scale: :data:`NATIVE_WPM` / rate;
 * the comma and period pauses: when given (a request's ``comma_ms``/``period_ms``, an inline
   ``[:comma N]``/``[:period N]``), the model's silence at each comma (``, ; :``) and after each
@@ -37,25 +40,26 @@ model gives no phoneme alignment), ``no-speech`` (text with no speakable words).
 
 from __future__ import annotations
 
-import ctypes
 import importlib.util
 import json
 import os
 import re
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
 
+from pcm.convert import to_int16
 from protocol.phones import Phone
 from protocol.tts_ops import DEFAULT_RATE_WPM
 from ttsd.engines import engine_input
 from ttsd.frontend import split_sentences
 from ttsd.ipa_phones import COMMA, PERIOD, AlignedPhones, alignment_phones
 from ttsd.lexicon import cache_dir
+from ttsd.neural_parts import FIRST_PHONEMES, cut_sentence, next_limit
 from ttsd.phonemes import SILENCE
 from ttsd.voices import VOICES
 
@@ -293,11 +297,7 @@ class PiperSpeaker:
                 "phoneme models map to Table 3",
                 "model",
             )
-        options = onnxruntime.SessionOptions()
-        # idle pool threads sleep instead of spinning: the cores are shared with the audio
-        # server and the faces' frame loops
-        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        options.enable_cpu_mem_arena = False  # buffers are given back between sentences
+        options = session_options(onnxruntime)
         session = None
         for attempt in range(2):
             source = _aligned_model(model_path)
@@ -322,30 +322,89 @@ class PiperSpeaker:
             frozenset(config.phoneme_id_map),
         )
 
-    def sentences(
-        self, text: str, length_scale: float, *, first_word: int = 0
-    ) -> Iterator[tuple[np.ndarray, AlignedPhones]]:
-        """Each sentence Piper makes of ``text``: float32 samples at :attr:`sample_rate` and
-        their Table-3 phones.  Raises :class:`NeuralVoiceError` (``alignment``) for a sentence
-        the model gives no alignment of."""
-        from piper.config import SynthesisConfig
+    def phonemize(self, text: str) -> list[list[str]]:
+        """``text`` as espeak-ng IPA code points, sentence by sentence, as the model reads it
+        (piper-tts's phonemizer)."""
+        return [list(p) for p in self.voice.phonemize(text) if p]
 
-        syn = SynthesisConfig(length_scale=length_scale, volume=VOLUME)
-        word = first_word
-        for chunk in self.voice.synthesize(text, syn_config=syn, include_alignments=True):
-            audio = np.asarray(chunk.audio_float_array, dtype=np.float32).reshape(-1)
-            if not chunk.phoneme_alignments:
-                raise NeuralVoiceError(
-                    f"voice {self.name} gave no phoneme alignment for "
-                    f"{''.join(chunk.phonemes)!r}: the face could not follow it",
-                    "alignment",
-                )
-            aligned = alignment_phones(
-                [(a.phoneme, int(a.num_samples)) for a in chunk.phoneme_alignments],
-                first_word=word,
+    def speak(
+        self, phonemes: list[str], length_scale: float, lookahead: Sequence[str] = ()
+    ) -> tuple[np.ndarray, list[tuple[str, int]]]:
+        """The model's raw float32 audio for ``phonemes`` (one piece, spoken from Piper's
+        sentence start ``^`` to its end ``$``) and how many samples each phoneme lasts, those
+        two included: the model's duration output (its hops, ``w_ceil``) summed per phoneme
+        over its ids and the pad after each, as piper-tts's own alignment does.  A phoneme the
+        model has no id for is skipped (as Piper skips it) and lasts 0.  With a ``lookahead``
+        (the next word) the model reads it too, after a word break, and the audio ends in the
+        middle of that break (with a :data:`FADE_S` fade): no ``$`` then.  Raises
+        :class:`NeuralVoiceError` (``alignment``) when the model gives no durations for them."""
+        from piper.config import SynthesisConfig
+        from piper.const import BOS, EOS, PAD
+
+        id_map = self.voice.config.phoneme_id_map
+        pad = list(id_map.get(PAD, []))
+        ids: list[int] = []
+        spans: list[tuple[str, int]] = []  # (phoneme, its id count)
+        tail = (" ", *lookahead) if lookahead else ()
+        for phoneme in (BOS, *phonemes, *tail, EOS):
+            own = list(id_map.get(phoneme, []))
+            if own and phoneme != EOS:
+                own += pad
+            ids += own
+            spans.append((phoneme, len(own)))
+        syn = SynthesisConfig(length_scale=length_scale)
+        audio, hops = self.voice.phoneme_ids_to_audio(ids, syn, include_alignments=True)
+        if hops is None or len(hops) != len(ids):
+            raise NeuralVoiceError(
+                f"voice {self.name} gave no phoneme alignment for {''.join(phonemes)!r}: "
+                "the face could not follow it",
+                "alignment",
             )
-            word += aligned.words
-            yield _fit(audio, aligned)
+        counts = np.concatenate(([0], np.cumsum(np.asarray(hops, dtype=np.int64))))
+        alignment: list[tuple[str, int]] = []
+        at = 0
+        for phoneme, n in spans:
+            alignment.append((phoneme, int(counts[at + n] - counts[at])))
+            at += n
+        out = np.asarray(audio, dtype=np.float32).reshape(-1)
+        if not lookahead:
+            return out, alignment
+        keep = alignment[: len(phonemes) + 2]  # ^, the piece, the break
+        keep[-1] = (" ", keep[-1][1] // 2)
+        end = min(len(out), sum(n for _, n in keep))
+        out = out[:end].copy()
+        fade = min(end, max(1, round(FADE_S * self.sample_rate)))
+        out[end - fade :] *= np.linspace(1.0, 0.0, fade, dtype=np.float32)
+        return out, keep
+
+
+def cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def session_options(onnxruntime: Any) -> Any:
+    """The onnxruntime session options a Piper model runs with: one operator at a time (a VITS
+    graph is a chain) on a pool of one thread per core; every graph optimization; the CPU
+    memory arena kept, so the working buffers of one piece are reused by the next instead of
+    being mapped and zeroed afresh by the kernel each time (without it the model took 10 to
+    40 % more CPU time here, mostly the kernel's); and no memory pattern (one block per input
+    length, which made the arena grow by 40 MB more on the same text for no speed measured).
+    The arena stays as large as the longest piece needs, which
+    :data:`ttsd.neural_parts.MOST_PHONEMES` bounds.  Idle pool threads sleep instead of
+    spinning: the cores are shared with the audio server and the faces' frame loops."""
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = cores()
+    options.inter_op_num_threads = 1
+    options.execution_mode = onnxruntime.ExecutionMode.ORT_SEQUENTIAL
+    options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.enable_cpu_mem_arena = True
+    options.enable_mem_pattern = False
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    return options
 
 
 def _fit(audio: np.ndarray, aligned: AlignedPhones) -> tuple[np.ndarray, AlignedPhones]:
@@ -470,33 +529,11 @@ def plan(
     return pieces
 
 
-#: A sentence longer than this many words is spoken clause by clause (cut after its commas,
-#: semicolons and colons, clauses joined up to this length): the model's working memory grows
-#: with the length of what it speaks at once, and the first clause sounds sooner.
-CLAUSE_WORDS: Final[int] = 12
-
-_CLAUSE_END = re.compile(r"(?<=[,;:])\s+")
-
-
-def clauses(text: str, max_words: int = CLAUSE_WORDS) -> list[str]:
-    """``text`` (one sentence) as the pieces the model speaks at once: itself when it has at
-    most ``max_words`` words, else cut after its ``, ; :`` into runs of clauses of at most
-    ``max_words`` words (a longer clause stays whole).  Pure."""
-    if len(text.split()) <= max_words:
-        return [text]
-    out: list[str] = []
-    for clause in _CLAUSE_END.split(text):
-        if out and len(out[-1].split()) + len(clause.split()) <= max_words:
-            out[-1] = f"{out[-1]} {clause}"
-        else:
-            out.append(clause)
-    return out
-
-
 @dataclass(slots=True)
 class Sentence:
-    """One sentence spoken: int16 ``samples`` at ``sample_rate`` and the ``phones`` indexing
-    them (from 0), the ``text`` the model read, and ``warnings``."""
+    """One piece of a sentence spoken (:mod:`ttsd.neural_parts`; a short sentence is one):
+    int16 ``samples`` at ``sample_rate`` and the ``phones`` indexing them (from 0), the
+    ``text`` of the sentence it is of, and ``warnings``."""
 
     samples: np.ndarray
     phones: list[Phone]
@@ -514,43 +551,71 @@ def stream(
     period_ms: float | None = None,
     sample_rate: int,
 ) -> Iterator[Sentence]:
-    """Speak ``text`` with neural voice ``name``, sentence by sentence, at ``sample_rate``.
+    """Speak ``text`` with neural voice ``name``, piece by piece, at ``sample_rate``.
     The voice is loaded and the text planned before the first sentence is made (errors then
     come before anything is yielded); raises :class:`NeuralVoiceError`."""
-    from ttsd.recorded import scale_phones, to_device_rate
-
     warnings: list[str] = []
     pieces = plan(text, name, rate_wpm, comma_ms, period_ms, warnings)
     speaker = load(name)
-    return _sentences(speaker, pieces, warnings, sample_rate, scale_phones, to_device_rate)
+    return _sentences(speaker, pieces, warnings, sample_rate)
 
 
-def _give_back_memory() -> None:
-    """Return the model's freed working buffers to the system (glibc's ``malloc_trim``; the
-    model allocates tens of MB per sentence, which malloc would otherwise keep)."""
-    global _TRIM
-    if _TRIM is None:
-        try:
-            _TRIM = ctypes.CDLL("libc.so.6").malloc_trim
-        except (OSError, AttributeError):
-            _TRIM = False
-    if _TRIM:
-        _TRIM(0)
+def device_samples(audio: np.ndarray, rate: int, device_rate: int) -> np.ndarray:
+    """Float samples (full scale 1.0) at ``rate`` as int16 at ``device_rate``: soxr's one-shot
+    resampler (its high-quality filter, no delay, as many samples as
+    :func:`pcm.convert.resample` makes), which costs a daemon under 1 MB where
+    ``scipy.signal`` (pcm's resampler) costs 76 MB of its 400, at about the same CPU time
+    (1 ms a second of speech, against the model's 140)."""
+    x = np.asarray(audio, dtype=np.float32)
+    if rate != device_rate and len(x):
+        import soxr
+
+        x = soxr.resample(x, rate, device_rate)
+    return to_int16(x, scale=32767.0)
 
 
-_TRIM: Any = None
+#: At a seam inside a sentence (:mod:`ttsd.neural_parts`), the most near-silence kept after a
+#: piece's last sound and before the next piece's first, seconds.  The model closes and opens
+#: each piece as an utterance, with silence a speaker would not make between two words (60 ms
+#: or more, and its alignment puts part of it in the phones beside it); what is kept is about
+#: a stop's closure in running speech, the two together.
+SEAM_OUT_S: Final[float] = 0.025
+SEAM_IN_S: Final[float] = 0.015
+#: What is sound at a seam: above this fraction of the piece's peak (as :data:`NATIVE_WPM`
+#: measures speech).
+SEAM_QUIET: Final[float] = 0.02
 
 
-def _renumber(aligned: AlignedPhones, first_word: int) -> AlignedPhones:
-    """``aligned`` with its words numbered from ``first_word``."""
-    low = min((p.word for p in aligned.phones if p.word >= 0), default=0)
-    aligned.phones = [
-        p
-        if p.word < 0
-        else Phone(p.symbol, p.start, p.duration, p.stress, p.word - low + first_word)
-        for p in aligned.phones
-    ]
-    return aligned
+def trim_seam(
+    audio: np.ndarray, aligned: AlignedPhones, sample_rate: int, *, start: bool, end: bool
+) -> tuple[np.ndarray, AlignedPhones]:
+    """``audio`` (one piece) and its phones with the near-silence before its first sound cut
+    to :data:`SEAM_IN_S` (``start``: it continues a piece) and after its last to
+    :data:`SEAM_OUT_S` (``end``: a piece continues it), faded over :data:`FADE_S` where cut;
+    the phones cut with it, from 0.  Pure."""
+    n = len(audio)
+    level = np.abs(audio)
+    loud = np.flatnonzero(level > SEAM_QUIET * level.max()) if n else level[:0]
+    if not len(loud) or not (start or end):
+        return audio, aligned
+    lo = max(0, int(loud[0]) - round(SEAM_IN_S * sample_rate)) if start else 0
+    hi = min(n, int(loud[-1]) + 1 + round(SEAM_OUT_S * sample_rate)) if end else n
+    phones: list[Phone] = []
+    pauses: dict[int, str] = {}
+    for i, p in enumerate(aligned.phones):
+        a, b = max(p.start, lo), min(p.end, hi)
+        if b > a:
+            if i in aligned.pauses:
+                pauses[len(phones)] = aligned.pauses[i]
+            phones.append(Phone(p.symbol, a - lo, b - a, p.stress, p.word))
+    out = audio[lo:hi].copy()
+    fade = min(len(out), max(1, round(FADE_S * sample_rate)))
+    ramp = np.linspace(0.0, 1.0, fade, dtype=np.float32)
+    if lo > 0:
+        out[:fade] *= ramp
+    if hi < n:
+        out[len(out) - fade :] *= ramp[::-1]
+    return out, AlignedPhones(phones, pauses, aligned.words, aligned.warnings)
 
 
 def _sentences(
@@ -558,31 +623,46 @@ def _sentences(
     pieces: list[Piece],
     warnings: list[str],
     sample_rate: int,
-    scale_phones: Any,
-    to_device_rate: Any,
 ) -> Iterator[Sentence]:
+    """Each piece of each sentence the model speaks (:func:`ttsd.neural_parts.cut_sentence`:
+    the first short, so it sounds at once), at ``sample_rate``.  Piper normalizes each sentence
+    to full scale; here a sentence's first piece sets its gain and the later pieces keep it
+    (lowered only where they would clip), so a sentence keeps one level across its seams."""
+    from ttsd.recorded import scale_phones  # (it brings the aligner's module: not at import)
+
     word = 0
     spoke = False
+    limit = FIRST_PHONEMES
+    rate = speaker.sample_rate
     for piece in pieces:
         scale = speaker.length_scale * NATIVE_WPM / piece.rate_wpm
         targets: dict[str, int] = {}
         if piece.comma_ms is not None:
-            targets[COMMA] = round(piece.comma_ms * speaker.sample_rate / 1000)
+            targets[COMMA] = round(piece.comma_ms * rate / 1000)
         if piece.period_ms is not None:
-            targets[PERIOD] = round(piece.period_ms * speaker.sample_rate / 1000)
-        spoken = (a for part in clauses(piece.text) for a in speaker.sentences(part, scale))
-        for audio, aligned in spoken:
-            aligned = _renumber(aligned, word)
-            word += aligned.words
-            audio, aligned = set_pauses(audio, aligned, targets, speaker.sample_rate)
-            pcm = np.clip(np.rint(audio * 32767.0), -32767, 32767)
-            samples = to_device_rate(pcm, speaker.sample_rate, sample_rate)
-            phones = scale_phones(aligned.phones, speaker.sample_rate, sample_rate, len(samples))
-            told = warnings + aligned.warnings
-            warnings = []
-            spoke = True
-            _give_back_memory()
-            yield Sentence(samples, phones, sample_rate, piece.text, told)
+            targets[PERIOD] = round(piece.period_ms * rate / 1000)
+        for phonemes in speaker.phonemize(piece.text):
+            gain: float | None = None
+            for part in cut_sentence(phonemes, limit):
+                limit = next_limit(part)
+                raw, alignment = speaker.speak(part.phonemes, scale, part.lookahead)
+                aligned = alignment_phones(alignment, first_word=word)
+                word += aligned.words
+                audio, aligned = _fit(raw, aligned)
+                peak = float(np.abs(audio).max()) if len(audio) else 0.0
+                if peak > 1e-8:
+                    gain = VOLUME / peak if gain is None else min(gain, 1.0 / peak)
+                    audio = np.clip(audio * np.float32(gain), -1.0, 1.0)
+                audio, aligned = trim_seam(
+                    audio, aligned, rate, start=part.joins_before, end=part.joins_after
+                )
+                audio, aligned = set_pauses(audio, aligned, targets, rate)
+                samples = device_samples(audio, rate, sample_rate)
+                phones = scale_phones(aligned.phones, rate, sample_rate, len(samples))
+                told = warnings + aligned.warnings
+                warnings = []
+                spoke = True
+                yield Sentence(samples, phones, sample_rate, piece.text, told)
     if not spoke:
         raise NeuralVoiceError(
             "the text has no speakable words (the model read nothing)", "no-speech"
@@ -598,6 +678,7 @@ __all__ = [
     "PiperSpeaker",
     "Sentence",
     "VoiceSpec",
+    "device_samples",
     "installed",
     "is_available",
     "is_neural",
@@ -606,6 +687,7 @@ __all__ = [
     "plan",
     "register_model",
     "set_pauses",
+    "trim_seam",
     "stream",
     "voice_map",
 ]
