@@ -30,7 +30,6 @@ other load on a shared machine.  Targets for joe: RTF <= 0.1 on 2 cores, first a
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
 import sys
@@ -135,7 +134,6 @@ async def _daemon_runs(
     import trio
 
     from ttsd.client import TtsClient
-    from ttsd.client_base import synthesize_args
 
     host, port = address.rsplit(":", 1)
     out: dict[str, list[float]] = {
@@ -156,26 +154,16 @@ async def _daemon_runs(
             audio_s = len(got.samples) / sample_rate
             out["rtf"].append((time.perf_counter() - t0) / audio_s)
             out["cpu_rtf"].append((_cpu_s(pid) - cpu0) / audio_s)
-        args = synthesize_args(SENTENCE, voice=voice, sample_rate=sample_rate)
         for _ in range(max(runs, 9)):
-            # the request's stream read as it arrives (TtsClient.synthesize hands its events
-            # to on_chunk only once the whole reply is in)
+            # the first audio event, seen as it arrives (on_chunk runs while the reply streams)
             first: list[float] = []
-            send, recv = trio.open_memory_channel[tuple[str, dict[str, Any]]](math.inf)
 
-            async def watch(
-                recv: trio.MemoryReceiveChannel[tuple[str, dict[str, Any]]] = recv,
-                first: list[float] = first,
-            ) -> None:
-                async for name, _body in recv:
-                    if name == "audio" and not first:
-                        first += [time.perf_counter(), _cpu_s(pid)]
+            def on_chunk(name: str, _body: dict[str, Any], first: list[float] = first) -> None:
+                if name == "audio" and not first:
+                    first += [time.perf_counter(), _cpu_s(pid)]
 
-            async with trio.open_nursery() as nursery:
-                nursery.start_soon(watch)
-                t0, cpu0 = time.perf_counter(), _cpu_s(pid)
-                await tts.request("synthesize", args, stream_to=send)
-                send.close()
+            t0, cpu0 = time.perf_counter(), _cpu_s(pid)
+            await tts.synthesize(SENTENCE, voice=voice, sample_rate=sample_rate, on_chunk=on_chunk)
             out["synth_first"].append(first[0] - t0)
             out["synth_first_cpu"].append(first[1] - cpu0)
         await face.subscribe()

@@ -140,7 +140,9 @@ class BlockingTtsClient(TtsService, BlockingClient):
         sample_rate: int | None = None,
         on_chunk: Callable[[str, dict[str, Any]], None] | None = None,
     ) -> Synthesized:
-        """Synthesize without playing: the streamed phonemes and audio, collected."""
+        """Synthesize without playing: the streamed phonemes and audio, collected
+        (``on_chunk(name, body)`` sees each ``phones``/``audio`` event once the reply is in:
+        this client reads the stream only while it waits for the reply)."""
         args = calls.synthesize_args(
             text,
             voice=voice,

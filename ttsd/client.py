@@ -27,6 +27,7 @@ from protocol.events import Event
 from protocol.tts_ops import SYNTH_EVENTS, TTS_DEFAULT_PORT, UTTERANCE_EVENTS
 from service.client import EVENT_BUFFER, Client, Connecting
 from service.errors import ConnectionLost, LinkError, Refused, Unreachable
+from service.groups import collapse_single
 from service.tls import ClientTls
 from service.tokens import TOKEN_FILE_ENV_VAR, read_token
 from ttsd import client_base as calls
@@ -193,11 +194,22 @@ class TtsClient(TtsService, Client):
             sample_rate=sample_rate,
         )
         send, recv = trio.open_memory_channel[tuple[str, dict]](math.inf)
-        result = await self.request("synthesize", args, stream_to=send)
-        send.close()
-        async with recv:
-            events = [item async for item in recv]
-        return calls.synthesized(events, result, self.where, on_chunk)
+        events: list[tuple[str, dict[str, Any]]] = []
+        result: dict[str, Any] = {}
+
+        async def ask() -> None:
+            with send:
+                result.update(await self.request("synthesize", args, stream_to=send))
+
+        with collapse_single():
+            async with trio.open_nursery() as nursery:
+                nursery.start_soon(ask)
+                async with recv:
+                    async for item in recv:
+                        if on_chunk is not None:
+                            on_chunk(*item)
+                        events.append(item)
+        return calls.synthesized(events, result, self.where)
 
     async def subscribe(self) -> None:
         """Receive utterance events from now on (read them with :meth:`events`)."""
