@@ -180,14 +180,17 @@ class AudioClient(AudioServerService, Client):
         max_frames: int | None = None,
         encoding: str = "lin16",
         channels: int = 1,
+        lead_ms: float | None = None,
     ) -> RecordResult:
-        """The next mixed samples of a stream device this connection owns."""
+        """The next mixed samples of a stream device this connection owns; ``lead_ms`` sets
+        the device's lead from now on (None: unchanged)."""
         return await self._call(
             calls.stream_take(
                 device,
                 max_frames=max_frames,
                 encoding=encoding,
                 channels=channels,
+                lead_ms=lead_ms,
             )
         )
 

@@ -366,13 +366,15 @@ def stream_take(
     max_frames: int | None = None,
     encoding: str = "lin16",
     channels: int = 1,
+    lead_ms: float | None = None,
 ) -> Call:
     """The next mixed samples of a stream device this connection owns (a RecordResult; no
-    frames when none are due)."""
+    frames when none are due); ``lead_ms`` sets its lead from now on (None: unchanged)."""
     args = {
         "device": device,
         "max_frames": max_frames,
         "encoding": encoding,
+        "lead_ms": lead_ms,
     }
 
     def parse(r: dict[str, Any]) -> RecordResult:

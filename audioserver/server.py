@@ -576,6 +576,11 @@ class AudioServer(Service[ClientSession]):
     async def _op_stream_take(self, session: ClientSession, rid: int, args: dict) -> dict:
         dev = self._stream(session, args["device"])
         encoding = codecs.parse_encoding(args["encoding"])
+        if "lead_ms" in args:
+            try:
+                dev.set_lead(args["lead_ms"] / 1000)
+            except DeviceError as exc:
+                raise _bad(ErrorCode.BadValue, str(exc)) from None
         most = min(args["max_frames"], dev.ring.capacity)
         start, block = dev.take(most)
         return {

@@ -384,7 +384,10 @@ OPS_AUDIO: dict[str, OpSpec] = {
             "stream_take",
             "The owner of a stream device takes its next mixed samples: from the frames taken "
             "so far up to the lead past its device time (none, when none are due: it never "
-            "waits, so the owner's `stream_report`s, answered in order, are never held).",
+            "waits, so the owner's `stream_report`s, answered in order, are never held).  "
+            "With `lead_ms` the owner sets the lead from then on (an adaptive lead: what its "
+            "link and output need now; a shorter one hands nothing until the device time "
+            "catches up, the clock never moves for it).",
             args=(
                 _device(required=True),
                 Field(
@@ -402,6 +405,15 @@ OPS_AUDIO: dict[str, OpSpec] = {
                     default="lin16",
                     choices=ENCODINGS,
                     doc="encoding of the returned data",
+                ),
+                Field(
+                    "lead_ms",
+                    "float",
+                    required=False,
+                    min=STREAM_LEAD_MIN_MS,
+                    max=STREAM_LEAD_MAX_MS,
+                    unit="ms",
+                    doc="the device's lead from now on (absent: unchanged)",
                 ),
             ),
             result=(

@@ -12,9 +12,11 @@ that stops taking means a device that runs dry) and monotonic (a large error is 
 ``clock_discontinuity``, forward at once, backward by holding).
 
 The owner's jitter is absorbed ahead of its output, by the lead it takes samples with, never by
-moving the clock.  An underrun at the owner's output (its buffer ran dry: the sound stalls while
-its clock runs on) is reported with the report's ``underrun`` frames: an ``underrun`` notice
-(``source: "dac"``) and the clock's backward discontinuity.
+moving the clock; the owner may change the lead as it goes (:meth:`StreamDevice.set_lead`: an
+adaptive lead, grown when its output runs dry or its link's jitter rises, shrunk when calm).
+An underrun at the owner's output (its buffer ran dry: the sound stalls while its clock runs
+on) is reported with the report's ``underrun`` frames: an ``underrun`` notice (``source:
+"dac"``) and the clock's backward discontinuity.
 
 Nothing here waits: an owner that takes nothing stalls only its own device (its clock stops at
 the frames taken; plays on it wait for that clock), never another device of the server.
@@ -66,6 +68,15 @@ class StreamDevice(Device):
         return self.ring.position  # frames handed to the owner are out of reach
 
     # -- the owner's side ----------------------------------------------------------------------
+
+    def set_lead(self, lead_s: float) -> None:
+        """The owner's lead from now on (an adaptive lead: what its link and output need now).
+        Only how far ahead the next takes reach changes: a shorter lead hands nothing until
+        the device time catches up, a longer one hands more at once; the clock never moves."""
+        if not MIN_LEAD_S <= lead_s <= MAX_LEAD_S:
+            raise DeviceError(f"lead must be {MIN_LEAD_S:g}..{MAX_LEAD_S:g} s, got {lead_s!r}")
+        with self.lock:
+            self.lead_frames = max(1, round(lead_s * self.rate))
 
     def take(self, most: int = MAX_TAKE_FRAMES) -> tuple[int, np.ndarray]:
         """The next mixed frames for the owner: from the frames taken so far up to ``lead``

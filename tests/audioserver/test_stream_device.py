@@ -111,6 +111,35 @@ def test_underrun_is_a_discontinuity_and_the_clock_holds() -> None:
     assert held == [held[0]] * len(held) and held[0] > heard
 
 
+def test_a_new_lead_changes_how_far_takes_reach_and_never_the_clock() -> None:
+    """An adaptive lead: shorter hands nothing until the device time catches up, longer
+    hands the difference at once; the clock runs on at the nominal rate throughout."""
+    dev, clock = _device(0.1)
+    dev.take()
+    dev.report(0)
+    times = []
+    for step in range(30):
+        if step == 10:
+            dev.set_lead(0.05)  # 800 frames shorter
+        if step == 20:
+            dev.set_lead(0.2)  # 2400 frames longer
+        clock.advance(10 * MS)
+        times.append(dev.time())
+        got = dev.take()[1].shape[0]
+        if step == 10:
+            assert got == 0  # the device time must first catch up with the shorter lead
+        if step == 20:
+            assert got == 160 + 2400
+        dev.report(times[-1])
+    assert np.all(np.diff(times) == 160)
+    assert dev.ring.position == times[-1] + 3200
+    assert dev.latency() == 3200
+    assert not dev.take_notices()
+    with pytest.raises(DeviceError):
+        dev.set_lead(5.0)
+    assert dev.lead_frames == 3200
+
+
 def test_an_owner_that_takes_nothing_stops_the_clock_at_what_it_took() -> None:
     dev, clock = _device(0.05)
     dev.take()
@@ -191,6 +220,11 @@ def test_a_stream_device_plays_what_a_client_queues_and_goes_with_its_owner() ->
             np.testing.assert_allclose(audio[at : at + 1600], 0.5, atol=1e-4)
             assert np.all(audio[:at] == 0) and np.all(audio[at + 1600 :] == 0)
             assert (await owner.query_device(device))["backend"] == "stream"
+            with pytest.raises(AudioServerError) as err:
+                await owner.stream_take(device, lead_ms=1.0)
+            assert err.value.code is ErrorCode.BadValue
+            await owner.stream_take(device, lead_ms=60)
+            assert (await owner.query_device(device))["lead_frames"] == 960
         await trio.sleep(0.1)
         assert server.devices[device].lost is not None  # the owner left: the device is gone
         async with AudioClient.connect("127.0.0.1", server.port) as other:
