@@ -5,8 +5,9 @@ For each page in ``/?audio=browser`` mode the gateway opens a stream device on t
 so the device goes with the page.  Whenever the page reports the frame at its output (``heard``,
 from ``AudioContext.getOutputTimestamp()``, with its underrun count) the gateway passes the
 report on (``stream_report``), takes the samples now due (``stream_take``: up to the device's
-lead past its device time) and sends them to the page's AudioWorklet, with the face's poses for
-that device's time (paper §3.2: the face follows the clock of the device that makes the sound;
+lead past its device time — the page's adaptive lead, :mod:`facesynth.web.lead`, what its link
+needs now) and sends them to the page's AudioWorklet, with the face's poses for that device's
+time (paper §3.2: the face follows the clock of the device that makes the sound;
 the page reads that clock from its own AudioContext, with no network in between).
 
 Speech: ttsd speaks the page's text on the page's device (``speak(..., device=)``: it places
@@ -29,6 +30,7 @@ from audioserver.client_base import AudioServerError
 from facesynth.face_config import FaceConfig
 from facesynth.painter import FacePainter
 from facesynth.sync import Timeline
+from facesynth.web.lead import AdaptiveLead
 from facesynth.web.poses import PoseStream
 from ttsd.client import TtsClient
 
@@ -36,8 +38,8 @@ log = logging.getLogger("face.web")
 
 #: A page's device rate when it names none (ttsd's own synthesis rate).
 BROWSER_RATE: int = 16000
-#: Samples handed to the page ahead of the frame at its output (ms): absorbs the link's jitter.
-LEAD_MS: float = 300.0
+#: The lead changes on the audio server only when it moved by at least this (ms).
+LEAD_RESOLUTION_MS: float = 1.0
 #: An audio message: a marker (−1, so that no pose, whose first double is a device time, is
 #: taken for one), the device time of the first sample, then lin16 samples.
 SOUND_HEADER = struct.Struct("<2d")
@@ -72,10 +74,13 @@ class BrowserSound:
         self.device = -1
         self.rate = BROWSER_RATE
         self.lead_frames = 0
+        self.lead = AdaptiveLead()
+        #: the lead (ms) the audio server takes with now
+        self.lead_set_ms = 0.0
         #: frames handed to the page so far (the device's mix point)
         self.taken = 0
         self.time = 0
-        self._report: tuple[int, int] | None = None
+        self._report: dict[str, Any] | None = None
         self._wake = trio.Event()
 
     async def _connect(self) -> AudioClient:
@@ -84,19 +89,26 @@ class BrowserSound:
             *c.server, client_name="decface-web-page", token=c.token, tls=c.tls
         )
 
-    async def open(self, rate: int = BROWSER_RATE) -> dict[str, Any]:
-        """Open the page's device at ``rate`` Hz; returns {device, rate, lead_frames}."""
+    async def open(
+        self, rate: int = BROWSER_RATE, output_ms: float | None = None
+    ) -> dict[str, Any]:
+        """Open the page's device at ``rate`` Hz, with the lead a page whose output latency is
+        ``output_ms`` starts from; returns {device, rate, lead_frames}."""
         self.owner = await self._connect()
-        opened = await self.owner.open_stream_device(rate, lead_ms=LEAD_MS)
+        self.lead = AdaptiveLead(AdaptiveLead.initial_ms(output_ms))
+        self.lead_set_ms = self.lead.lead_ms
+        opened = await self.owner.open_stream_device(rate, lead_ms=self.lead_set_ms)
         self.device = int(opened["device"])
         self.rate = int(opened["rate"])
         self.lead_frames = int(opened["lead_frames"])
         log.info("page sound: stream device %d at %d Hz", self.device, self.rate)
         return opened
 
-    def report(self, heard: int, underrun: int) -> None:
-        """The page's newest report (an older one not yet passed on is replaced)."""
-        self._report = (heard, underrun)
+    def report(self, heard: int, underrun: int, **measured: float | None) -> None:
+        """The page's newest report (an older one not yet passed on is replaced): the frame at
+        its output, its underrun counter, and what it measured (``latency_ms``, ``low_ms``,
+        ``rtt_ms``: see :meth:`AdaptiveLead.observe`)."""
+        self._report = {"heard": heard, "underrun": underrun, **measured}
         self._wake.set()
 
     async def run(self) -> None:
@@ -108,16 +120,31 @@ class BrowserSound:
             self._wake = trio.Event()
             if self._report is None:
                 continue
-            heard, underrun = self._report
+            rep = self._report
             self._report = None
             try:
                 res = await self.owner.stream_report(
-                    self.device, min(heard, self.taken), underrun_frames=underrun
+                    self.device, min(rep["heard"], self.taken), underrun_frames=rep["underrun"]
                 )
             except AudioServerError as exc:
                 log.info("page sound: report refused: %s", exc)
                 continue
             self.time = int(res["time"])
+            before = self.lead.underruns
+            self.lead.observe(
+                trio.current_time(),
+                underrun_frames=rep["underrun"],
+                rate=self.rate,
+                output_ms=rep.get("latency_ms"),
+                low_ms=rep.get("low_ms"),
+                rtt_ms=rep.get("rtt_ms"),
+            )
+            if self.lead.underruns > before:
+                log.info(
+                    "page sound: device %d ran dry at the page; its lead grows to %.0f ms",
+                    self.device,
+                    self.lead.lead_ms,
+                )
             await self._take()
             due = self.stream.due(self.time)
             if due:
@@ -126,7 +153,11 @@ class BrowserSound:
 
     async def _take(self) -> None:
         assert self.owner is not None
-        got = await self.owner.stream_take(self.device)
+        lead_ms: float | None = None
+        if abs(self.lead.lead_ms - self.lead_set_ms) >= LEAD_RESOLUTION_MS:
+            lead_ms = self.lead_set_ms = self.lead.lead_ms
+            self.lead_frames = round(lead_ms * self.rate / 1000)
+        got = await self.owner.stream_take(self.device, lead_ms=lead_ms)
         if got.frames:
             self.taken = got.time + got.frames
             self.send(pack_sound(got.time, got.data))

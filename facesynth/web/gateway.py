@@ -382,7 +382,13 @@ class Gateway:
             if op == "heard":
                 if page.sound is None:
                     raise LinkRefused("heard: the page has no sound device (send audio first)")
-                page.sound.report(msg["heard"], msg["underrun"])
+                page.sound.report(
+                    msg["heard"],
+                    msg["underrun"],
+                    latency_ms=msg.get("latency_ms"),
+                    low_ms=msg.get("low_ms"),
+                    rtt_ms=msg.get("rtt_ms"),
+                )
                 continue
             if op == "audio":
                 if page.sound is not None:
@@ -426,7 +432,7 @@ class Gateway:
         page.sound = sound
         page.poses = {}
         try:
-            opened = await sound.open(rate)
+            opened = await sound.open(rate, msg.get("latency_ms"))
         except (AudioConnectionError, AudioServerError) as exc:
             page.post(reply("error", id=msg["id"], message=f"no sound device: {exc}"))
             return

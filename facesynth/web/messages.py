@@ -31,6 +31,8 @@ CLOSE_TOO_BIG: int = 1009
 #: Device rates a browser-mode page may ask for (its AudioContext's own rate).
 MIN_AUDIO_RATE: int = 8000
 MAX_AUDIO_RATE: int = 192000
+#: Longest duration a page may report having measured (its output latency, round trip...).
+MAX_MEASURED_MS: float = 10000.0
 #: Most say/stop/ping messages a page may have in flight at once.
 MAX_IN_FLIGHT: int = 8
 
@@ -57,11 +59,24 @@ def _field(
     return value
 
 
+def _milliseconds(msg: dict[str, Any], name: str) -> None:
+    """An optional duration the page measured (ms, 0..MAX_MEASURED_MS), made a float."""
+    value = _field(msg, name, (int, float), required=False)
+    if value is None:
+        return
+    if not 0 <= value <= MAX_MEASURED_MS:  # NaN fails too
+        raise LinkRefused(f"{msg.get('op')}: {name} must be 0..{MAX_MEASURED_MS:g} ms")
+    msg[name] = float(value)
+
+
 def parse_message(text: str | bytes | None) -> dict[str, Any]:
     """One page message, checked: ``auth`` {proof}, ``say`` {id, text, voice?, rate?},
-    ``stop`` {id}, ``ping`` {id, t}; in browser mode ``audio`` {id} (open the page's sound
-    device) and ``heard`` {heard, underrun} (the frame at its output now, the frames its output
-    ran dry for in all).  LinkRefused if anything is wrong."""
+    ``stop`` {id}, ``ping`` {id, t}; in browser mode ``audio`` {id, rate?, latency_ms?} (open
+    the page's sound device; its output latency) and ``heard`` {heard, underrun, latency_ms?,
+    low_ms?, rtt_ms?} (the frame at its output now, the frames its output ran dry for in all;
+    its output latency, the least it held buffered since its last report, the round trip of
+    its last report to the samples that answered it: what the adaptive lead is made of).
+    LinkRefused if anything is wrong."""
     if text is None:
         raise LinkRefused("the page sent a binary message; only JSON text is accepted")
     if isinstance(text, bytes):
@@ -99,9 +114,12 @@ def parse_message(text: str | bytes | None) -> dict[str, Any]:
         rate = _field(msg, "rate", int, required=False)
         if rate is not None and not MIN_AUDIO_RATE <= rate <= MAX_AUDIO_RATE:
             raise LinkRefused(f"audio: rate must be {MIN_AUDIO_RATE}..{MAX_AUDIO_RATE} Hz")
+        _milliseconds(msg, "latency_ms")
     elif op == "heard":
         if _field(msg, "heard", int) < 0 or _field(msg, "underrun", int) < 0:
             raise LinkRefused("heard: frames must not be negative")
+        for name in ("latency_ms", "low_ms", "rtt_ms"):
+            _milliseconds(msg, name)
     elif op in ("stop", "ping"):
         _field(msg, "id", int)
         if op == "ping":

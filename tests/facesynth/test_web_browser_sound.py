@@ -16,12 +16,21 @@ def test_audio_and_heard_messages_are_checked() -> None:
     assert parse_message('{"op": "audio", "id": 3}')["op"] == "audio"
     msg = parse_message('{"op": "heard", "heard": 4410, "underrun": 0}')
     assert (msg["heard"], msg["underrun"]) == (4410, 0)
+    msg = parse_message(
+        '{"op": "heard", "heard": 1, "underrun": 0, "latency_ms": 12, "low_ms": 3.5, "rtt_ms": 2}'
+    )
+    assert (msg["latency_ms"], msg["low_ms"], msg["rtt_ms"]) == (12.0, 3.5, 2.0)
+    assert parse_message('{"op": "audio", "id": 3, "latency_ms": 20.5}')["latency_ms"] == 20.5
     for bad in (
         '{"op": "audio", "id": 1, "rate": 100}',
         '{"op": "audio", "id": 1, "rate": 4.5e4}',
         '{"op": "heard", "heard": -1, "underrun": 0}',
         '{"op": "heard", "heard": 1}',
         '{"op": "heard", "heard": 1.5, "underrun": 0}',
+        '{"op": "heard", "heard": 1, "underrun": 0, "low_ms": -1}',
+        '{"op": "heard", "heard": 1, "underrun": 0, "rtt_ms": 1e9}',
+        '{"op": "heard", "heard": 1, "underrun": 0, "latency_ms": "5"}',
+        '{"op": "audio", "id": 1, "latency_ms": NaN}',
     ):
         with pytest.raises(LinkRefused):
             parse_message(bad)

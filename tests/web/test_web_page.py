@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from facesynth.web.lead import AdaptiveLead
 from tests.web.web_rig import chromium, web_system
 from tests.web.ws_client import talk
 
@@ -85,7 +86,8 @@ def test_a_browser_mode_link_gets_its_own_device_and_its_sound(system):
     out = talk("127.0.0.1", _port(system), send=['{"op": "audio", "id": 1, "rate": 16000}'])
     opened = out["replies"][0]
     assert opened["type"] == "audio" and opened["device"] >= 1 and opened["rate"] == 16000
-    assert opened["lead_frames"] == 4800
+    # the adaptive lead starts short (what the link needs is measured from the page's reports)
+    assert opened["lead_frames"] == round(AdaptiveLead.initial_ms(None) * 16)
     assert out["sound"] >= 1  # a binary message of the device's samples (its first lead)
 
 

@@ -225,13 +225,29 @@ function connect() {
   };
 }
 
+// Browser mode: this page's AudioContext and its worklet's module, made at once (while the link
+// and the device open, not after them).
+let early = null;
+function makeSound() {
+  const s = new BrowserSound(); // takes the samples that come before it is started
+  const rate = s.open(Number(params.get("rate")) || DEVICE_RATE);
+  return { s, rate };
+}
+if (MODE === "browser") early = makeSound();
+
 // Browser mode: ask the gateway for this page's device, then play what it sends.
 async function openSound() {
-  const s = new BrowserSound(); // takes the samples that come before it is started
+  const { s, rate } = early || makeSound();
+  early = null;
   sound = s;
   try {
-    const info = await request({ op: "audio", rate: s.open(Number(params.get("rate")) || DEVICE_RATE) });
-    s.onReport = (heard, underrun) => { send({ op: "heard", heard, underrun }); maybeReady(); };
+    const info = await request({ op: "audio", rate, latency_ms: s.latencyMs });
+    s.onReport = (heard, underrun, measured) => {
+      const msg = { op: "heard", heard, underrun };
+      for (const [k, v] of Object.entries(measured)) if (v !== null && Number.isFinite(v)) msg[k] = Math.min(v, 10000);
+      send(msg);
+      maybeReady();
+    };
     await s.start();
     soundInfo = info;
     showStatus();

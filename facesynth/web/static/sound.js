@@ -8,8 +8,12 @@
 export const SOUND_MARKER = -1;
 const MAPPINGS = 64;
 // The page reports the frame at its output at most this often (an underrun makes the worklet
-// say more, once a render quantum; the link and the audio server need no more than this).
-const REPORT_MS = 20;
+// say more, once a render quantum; the link and the audio server need no more than this).  The
+// worklet says where it is every 20 ms: a bound a little under that keeps a report for each of
+// its messages, not every other one when a message comes a hair early.
+const REPORT_MS = 15;
+// Frames in one render quantum (the worklet renders this many at a time).
+const QUANTUM = 128;
 
 export class BrowserSound {
   constructor() {
@@ -21,6 +25,13 @@ export class BrowserSound {
     this.onReport = null; // (heard, underrun) => void, at each worklet message
     this.early = []; // samples that came before the worklet was there
     this.reportedAt = -Infinity;
+    // for the adaptive lead (facesynth/web/lead.py): the fewest device frames the worklet's
+    // ring held since the last report, and the round trip of a report to the samples that
+    // answer it
+    this.low = Infinity;
+    this.awaiting = null; // performance.now() of a report whose samples have not come yet
+    this.rttMs = null;
+    this.loading = null;
   }
 
   // The AudioContext at the output's own rate (a context at another rate is resampled by the
@@ -30,11 +41,13 @@ export class BrowserSound {
     this.ctx = new AudioContext({ latencyHint: "interactive" });
     this.rate = deviceRate || this.ctx.sampleRate;
     this.step = this.rate / this.ctx.sampleRate; // device frames per context frame
+    // the worklet's module is fetched and compiled while the link and the device open
+    this.loading = this.ctx.audioWorklet.addModule("/static/stream_player.js");
     return this.rate;
   }
 
   async start() {
-    await this.ctx.audioWorklet.addModule("/static/stream_player.js");
+    await this.loading;
     this.node = new AudioWorkletNode(this.ctx, "decface-stream-player", {
       outputChannelCount: [1], processorOptions: { deviceRate: this.rate },
     });
@@ -44,6 +57,7 @@ export class BrowserSound {
     this.node.port.onmessage = (ev) => {
       const m = ev.data;
       this.underrun = m.underrun;
+      this.low = Math.min(this.low, m.low);
       const last = this.mappings[this.mappings.length - 1];
       if (!last || Math.abs(last.stream - last.frame * this.step - (m.stream - m.frame * this.step)) > 1e-3) {
         this.mappings.push({ frame: m.frame, stream: m.stream });
@@ -53,7 +67,14 @@ export class BrowserSound {
       if (this.onReport && now - this.reportedAt >= REPORT_MS) {
         this.reportedAt = now;
         const heard = this.heardAt(now);
-        if (heard !== null) this.onReport(Math.max(0, Math.floor(heard)), this.underrun);
+        if (heard !== null) {
+          const lowMs = Number.isFinite(this.low) ? (1000 * this.low) / this.rate : null;
+          this.onReport(Math.max(0, Math.floor(heard)), this.underrun, {
+            latency_ms: this.latencyMs, low_ms: lowMs, rtt_ms: this.rttMs,
+          });
+          this.low = Infinity;
+          if (this.awaiting === null) this.awaiting = now;
+        }
       }
     };
     if (this.ctx.state !== "running") await this.ctx.resume().catch(() => {});
@@ -63,6 +84,7 @@ export class BrowserSound {
 
   // A sound message from the gateway: hand its samples to the worklet.
   samples(buf) {
+    if (this.awaiting !== null) { this.rttMs = performance.now() - this.awaiting; this.awaiting = null; }
     const start = new Float64Array(buf, 0, 2)[1];
     const samples = new Int16Array(buf, 16);
     if (this.node) this.node.port.postMessage({ start, samples }, [buf]);
@@ -92,6 +114,13 @@ export class BrowserSound {
   get outputLatencyMs() {
     if (!this.ctx) return null;
     return 1000 * ((this.ctx.outputLatency || 0) + (this.ctx.baseLatency || 0));
+  }
+
+  // The samples the worklet has rendered that are not yet heard (ms): the output latency and
+  // one render quantum.
+  get latencyMs() {
+    if (!this.ctx) return null;
+    return this.outputLatencyMs + (1000 * QUANTUM) / this.ctx.sampleRate;
   }
 
   close() { if (this.ctx) this.ctx.close().catch(() => {}); this.ctx = null; }

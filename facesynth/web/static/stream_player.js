@@ -4,7 +4,8 @@
 // linearly interpolated — the browser's own resampler, for a context at another rate, delays the
 // sound by more than its output timestamps say).  It tells the page, whenever the mapping
 // changes and every REPORT_S, which device frame (fractional) it rendered at which AudioContext
-// frame (currentFrame), and the device frames its output ran dry for in all: when the ring is
+// frame (currentFrame), the fewest device frames its ring held since its last message (what the
+// adaptive lead is measured by), and the device frames its output ran dry for in all: when the ring is
 // empty the output plays silence and the device frames wait (an underrun: the sound stalls, and
 // the audio server's clock for the device makes a discontinuity of it).
 const RING_FRAMES = 1 << 17;
@@ -21,6 +22,7 @@ class StreamPlayer extends AudioWorkletProcessor {
     this.underrun = 0; // device frames
     this.since = 0;
     this.lastOffset = null;
+    this.low = Infinity; // the fewest device frames left in the ring since the last message
     this.port.onmessage = (ev) => {
       const { start, samples } = ev.data; // samples: Int16Array at device times start..
       if (!this.started) { this.pos = this.writeAt = start; this.started = true; }
@@ -47,14 +49,16 @@ class StreamPlayer extends AudioWorkletProcessor {
         pos += step;
       }
       this.pos = pos;
+      this.low = Math.min(this.low, Math.max(0, this.writeAt - pos));
     }
     for (let c = 1; c < channels.length; c++) channels[c].set(out);
     this.since += n;
     const offset = stream - frame * this.step;
     if (this.started && (this.lastOffset === null || Math.abs(offset - this.lastOffset) > 1e-3 || this.since >= REPORT_S * sampleRate)) {
-      this.port.postMessage({ frame, stream, underrun: Math.floor(this.underrun) });
+      this.port.postMessage({ frame, stream, underrun: Math.floor(this.underrun), low: this.low });
       this.lastOffset = offset;
       this.since = 0;
+      this.low = Infinity;
     }
     return true;
   }

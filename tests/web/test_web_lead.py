@@ -1,0 +1,94 @@
+"""The adaptive lead of a browser-mode page's device (pure: simulated reports, no network)."""
+
+from __future__ import annotations
+
+import pytest
+
+from facesynth.web.lead import (
+    CALM_S,
+    MARGIN_MS,
+    MAX_MS,
+    MAX_STEP_MS,
+    MIN_MS,
+    SHRINK_MS_PER_S,
+    START_MS,
+    AdaptiveLead,
+)
+
+RATE = 16000
+
+
+def _calm(lead: AdaptiveLead, t: float, seconds: float, *, gap_s: float = 0.02, **kw) -> float:
+    """Reports every ``gap_s`` for ``seconds`` from ``t``; returns the time after."""
+    end = t + seconds
+    while t < end:
+        t += gap_s
+        lead.observe(t, underrun_frames=lead.underrun_frames, rate=RATE, **kw)
+    return t
+
+
+def test_it_opens_with_the_pages_output_latency_and_settles_on_what_the_link_needs() -> None:
+    assert AdaptiveLead.initial_ms(None) == START_MS
+    assert AdaptiveLead.initial_ms(25.0) == START_MS + 25.0
+    lead = AdaptiveLead(AdaptiveLead.initial_ms(25.0))
+    _calm(lead, 0.0, 10.0, output_ms=25.0, rtt_ms=3.0, low_ms=30.0)
+    # output latency + the 20 ms cadence + the round trip + the margin, no more
+    assert lead.need_ms == pytest.approx(25.0 + 20.0 + 3.0 + MARGIN_MS)
+    assert lead.lead_ms == pytest.approx(lead.need_ms)
+    assert lead.lead_ms < 70.0
+
+
+def test_a_stall_grows_it_at_once_and_it_shrinks_back_slowly_when_calm() -> None:
+    lead = AdaptiveLead(AdaptiveLead.initial_ms(10.0))
+    t = _calm(lead, 0.0, 8.0, output_ms=10.0, rtt_ms=2.0)
+    settled = lead.lead_ms
+    # the page's main thread stalls for 150 ms: the next report comes that late
+    t += 0.15
+    grown = lead.observe(t, underrun_frames=0, rate=RATE, rtt_ms=2.0)
+    assert grown == pytest.approx(settled + MAX_STEP_MS)  # at once, one bounded step
+    t = _calm(lead, t, 0.2, rtt_ms=2.0)
+    assert lead.lead_ms == pytest.approx(10.0 + 150.0 + 2.0 + MARGIN_MS)
+    peak = lead.lead_ms
+    # calm: the stall leaves the window, but the lead waits CALM_S, then shrinks slowly
+    t = _calm(lead, t, CALM_S - 0.3, rtt_ms=2.0)
+    assert lead.lead_ms == pytest.approx(peak)
+    t = _calm(lead, t, 2.0, rtt_ms=2.0)
+    shrunk = peak - lead.lead_ms
+    assert shrunk == pytest.approx(2.0 * SHRINK_MS_PER_S, abs=0.6 * SHRINK_MS_PER_S)
+    _calm(lead, t, 60.0, rtt_ms=2.0)
+    assert lead.lead_ms == pytest.approx(settled)  # back to what the link needs, never below
+
+
+def test_an_underrun_grows_it_by_half_again_and_the_dry_spell() -> None:
+    lead = AdaptiveLead(80.0)
+    t = _calm(lead, 0.0, 6.0, output_ms=20.0, rtt_ms=2.0)
+    before = lead.lead_ms
+    dry = 1600  # 100 ms of silence at the output
+    t += 0.02
+    lead.observe(t, underrun_frames=dry, rate=RATE)
+    assert lead.underruns == 1
+    t = _calm(lead, t, 0.5)
+    assert lead.lead_ms == pytest.approx(before * 1.5 + 100.0)
+    # the same counter again is no new underrun
+    lead.observe(t + 0.02, underrun_frames=dry, rate=RATE)
+    assert lead.underruns == 1 and lead.lead_ms == pytest.approx(before * 1.5 + 100.0)
+
+
+def test_a_nearly_dry_ring_grows_it_before_it_runs_dry() -> None:
+    lead = AdaptiveLead(60.0)
+    t = _calm(lead, 0.0, 6.0, output_ms=5.0, rtt_ms=1.0, low_ms=20.0)
+    before = lead.lead_ms
+    lead.observe(t + 0.02, underrun_frames=0, rate=RATE, low_ms=1.0)
+    assert lead.lead_ms > before + MARGIN_MS
+
+
+def test_it_stays_within_its_bounds() -> None:
+    lead = AdaptiveLead(60.0)
+    t = 0.0
+    for _ in range(200):  # underrun after underrun
+        t += 0.02
+        lead.observe(t, underrun_frames=lead.underrun_frames + 8000, rate=RATE)
+    assert lead.lead_ms == MAX_MS
+    quiet = AdaptiveLead(60.0)
+    _calm(quiet, 0.0, 30.0, gap_s=0.001, output_ms=0.0, rtt_ms=0.0)
+    assert quiet.lead_ms == MIN_MS
