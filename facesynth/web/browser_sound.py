@@ -26,7 +26,7 @@ from typing import Any
 import trio
 
 from audioserver.client import AudioClient
-from audioserver.client_base import AudioServerError
+from audioserver.client_base import AudioConnectionError, AudioServerError
 from facesynth.face_config import FaceConfig
 from facesynth.painter import FacePainter
 from facesynth.sync import Timeline
@@ -43,6 +43,13 @@ LEAD_RESOLUTION_MS: float = 1.0
 #: An audio message: a marker (−1, so that no pose, whose first double is a device time, is
 #: taken for one), the device time of the first sample, then lin16 samples.
 SOUND_HEADER = struct.Struct("<2d")
+
+
+async def connect_page_audio(config: FaceConfig) -> AudioClient:
+    """A connection to the audio server of a browser-mode page's own (its device goes with it)."""
+    return await AudioClient.connect(
+        *config.server, client_name="decface-web-page", token=config.token, tls=config.tls
+    )
 
 
 def pack_sound(start: int, lin16: bytes) -> bytes:
@@ -84,20 +91,30 @@ class BrowserSound:
         self._wake = trio.Event()
 
     async def _connect(self) -> AudioClient:
-        c = self.config
-        return await AudioClient.connect(
-            *c.server, client_name="decface-web-page", token=c.token, tls=c.tls
-        )
+        return await connect_page_audio(self.config)
 
     async def open(
-        self, rate: int = BROWSER_RATE, output_ms: float | None = None
+        self,
+        rate: int = BROWSER_RATE,
+        output_ms: float | None = None,
+        owner: AudioClient | None = None,
     ) -> dict[str, Any]:
         """Open the page's device at ``rate`` Hz, with the lead a page whose output latency is
-        ``output_ms`` starts from; returns {device, rate, lead_frames}."""
-        self.owner = await self._connect()
+        ``output_ms`` starts from, on ``owner`` (a connection made ahead for the next page: a
+        page's start need not wait for the handshake; None, or one that was lost since: a new
+        one); returns {device, rate, lead_frames}."""
         self.lead = AdaptiveLead(AdaptiveLead.initial_ms(output_ms))
         self.lead_set_ms = self.lead.lead_ms
-        opened = await self.owner.open_stream_device(rate, lead_ms=self.lead_set_ms)
+        opened: dict[str, Any] | None = None
+        if owner is not None:
+            self.owner = owner
+            try:
+                opened = await owner.open_stream_device(rate, lead_ms=self.lead_set_ms)
+            except AudioConnectionError:
+                await self.aclose()  # the spare went stale (a restarted server): a new one
+        if opened is None:
+            self.owner = await self._connect()
+            opened = await self.owner.open_stream_device(rate, lead_ms=self.lead_set_ms)
         self.device = int(opened["device"])
         self.rate = int(opened["rate"])
         self.lead_frames = int(opened["lead_frames"])

@@ -27,6 +27,7 @@ it by the challenge–response of :mod:`protocol.auth` (the token never travels)
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -39,7 +40,7 @@ from hypercorn.config import Config as HypercornConfig
 from hypercorn.trio import serve as hypercorn_serve
 from starlette.applications import Starlette
 from starlette.requests import Request
-from starlette.responses import FileResponse, JSONResponse, PlainTextResponse, Response
+from starlette.responses import FileResponse, HTMLResponse, PlainTextResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
@@ -51,7 +52,7 @@ from facesynth.face_config import FaceConfig
 from facesynth.painter import FacePainter
 from facesynth.sync import Timeline
 from facesynth.tts_link import TtsLink
-from facesynth.web.browser_sound import BROWSER_RATE, BrowserSound
+from facesynth.web.browser_sound import BROWSER_RATE, BrowserSound, connect_page_audio
 from facesynth.web.messages import (
     MAX_IN_FLIGHT,
     MAX_MESSAGE_BYTES,
@@ -202,6 +203,12 @@ class Gateway:
         self.port = 0
         self.urls: list[str] = []
         self._audio_lock = trio.Lock()
+        self._mesh_json = b"{}"
+        self._index_html = ""
+        #: an audio server connection made ahead for the next browser-mode page
+        self._spare: AudioClient | None = None
+        self._making_spare = False
+        self._nursery: trio.Nursery | None = None
 
     # -- the device clock ----------------------------------------------------------------------
 
@@ -432,7 +439,7 @@ class Gateway:
         page.sound = sound
         page.poses = {}
         try:
-            opened = await sound.open(rate, msg.get("latency_ms"))
+            opened = await sound.open(rate, msg.get("latency_ms"), self._take_spare())
         except (AudioConnectionError, AudioServerError) as exc:
             page.post(reply("error", id=msg["id"], message=f"no sound device: {exc}"))
             return
@@ -446,6 +453,28 @@ class Gateway:
             )
         )
         nursery.start_soon(self._serve_sound, page, sound)
+
+    def _take_spare(self) -> AudioClient | None:
+        """The audio server connection made ahead for the next browser-mode page (None: none
+        ready); another is made for the page after it."""
+        spare, self._spare = self._spare, None
+        if self._nursery is not None and not self._making_spare:
+            self._making_spare = True
+            self._nursery.start_soon(self._make_spare)
+        return spare
+
+    async def _make_spare(self) -> None:
+        try:
+            spare = await connect_page_audio(self.face_config)
+        except (AudioConnectionError, AudioServerError, OSError) as exc:
+            log.info("no spare audio server connection for the next page: %s", exc)
+            return
+        finally:
+            self._making_spare = False
+        if self._spare is None:
+            self._spare = spare
+        else:
+            await spare.aclose()
 
     async def _serve_sound(self, page: Page, sound: BrowserSound) -> None:
         try:
@@ -506,10 +535,21 @@ class Gateway:
         return guarded
 
     async def _index(self, request: Request) -> Response:
-        return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
+        return HTMLResponse(self._index_html)
 
     async def _mesh(self, request: Request) -> Response:
-        return JSONResponse(self.mesh)
+        return Response(self._mesh_json, media_type="application/json")
+
+    def _prepare_page(self) -> None:
+        """The page and the face's data, made once: the mesh as JSON bytes, and the page with a
+        preload of each of the face's textures (so the browser fetches them with the page, not
+        after the mesh that names them)."""
+        self._mesh_json = json.dumps(self.mesh, separators=(",", ":")).encode()
+        links = "\n".join(
+            f'<link rel="preload" href="{url}" as="image">' for url in self.mesh.get("textures", [])
+        )
+        page = (STATIC_DIR / "index.html").read_text(encoding="utf-8")
+        self._index_html = page.replace("<!--textures-->", links)
 
     async def _texture(self, request: Request) -> Response:
         assert self.painter is not None
@@ -557,6 +597,7 @@ class Gateway:
             )
             self.stream = PoseStream(self.painter, self.timeline)
             self.mesh = mesh_description(self.painter)
+            self._prepare_page()
             hc = HypercornConfig()
             hc.bind = [f"{_bracket(config.listen[0])}:{config.listen[1]}"]
             hc.websocket_max_message_size = MAX_MESSAGE_BYTES
@@ -581,6 +622,8 @@ class Gateway:
                 except (TtsError, AttributeError, KeyError) as exc:
                     log.warning("cannot list ttsd's voices: %s", exc)
                 nursery.start_soon(self._follow_audio)
+                self._nursery = nursery
+                self._take_spare()  # the first page's connection, made ahead
                 binds = await nursery.start(partial_serve(self.app(), hc))
                 self.urls = list(binds)
                 self.port = int(urlsplit(self.urls[0]).port or 0)
@@ -589,6 +632,8 @@ class Gateway:
             with trio.CancelScope(shield=True):
                 if self.audio is not None:
                     await self.audio.aclose()
+                if self._spare is not None:
+                    await self._spare.aclose()
 
 
 def partial_serve(app: Starlette, hc: HypercornConfig) -> Callable[..., Awaitable[None]]:

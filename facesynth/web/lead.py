@@ -17,8 +17,8 @@ report of the page):
   dry (the page's low-water mark under :data:`LOW_MS`), and by half again plus the gap's length
   when an underrun happened (the worklet ran dry: the audio server made a
   ``clock_discontinuity`` of it, and the utterance goes on from where the sound stalled);
-* **shrink slowly** when calm — no growth for :data:`CALM_S` — by at most
-  :data:`SHRINK_MS_PER_S`, never below the need.
+* **shrink slowly** when calm — no growth for :data:`CALM_S` — by its excess over the need in
+  :data:`SHRINK_TAU_S` (at least :data:`SHRINK_MS_PER_S`), never below the need.
 
 Every step up is at most :data:`MAX_STEP_MS` (a play ttsd placed just past the old lead must
 still land ahead of the mix point: ttsd's own T0 margin covers that much).
@@ -43,9 +43,12 @@ MARGIN_MS: float = 10.0
 LOW_MS: float = 5.0
 #: The window over which gaps and round trips are kept (s).
 WINDOW_S: float = 3.0
-#: Seconds without growth before the lead shrinks; how fast it then shrinks (ms per s).
-CALM_S: float = 4.0
-SHRINK_MS_PER_S: float = 10.0
+#: Seconds without growth before the lead shrinks; how fast it then shrinks: by the larger of
+#: SHRINK_MS_PER_S and its excess over the need in SHRINK_TAU_S (an underrun's growth, or a
+#: stall's, is mostly gone in a few seconds of calm, the last milliseconds slowly).
+CALM_S: float = 3.0
+SHRINK_MS_PER_S: float = 5.0
+SHRINK_TAU_S: float = 4.0
 #: The most one step may lengthen the lead (ms).
 MAX_STEP_MS: float = 40.0
 #: After an underrun the lead grows by this factor (and the underrun's own length).
@@ -110,7 +113,7 @@ class AdaptiveLead:
         self._last_seen = now_s
         calm = now_s - self._last_growth >= CALM_S
         if calm:
-            self._floor = max(0.0, self._floor - SHRINK_MS_PER_S * dt)
+            self._floor = max(0.0, self._floor - _shrink(self._floor, self.need_ms, dt))
         if underrun_frames > self.underrun_frames:
             dry_ms = 1000 * (underrun_frames - self.underrun_frames) / rate
             self.underruns += 1
@@ -123,7 +126,7 @@ class AdaptiveLead:
             lead = min(target, lead + MAX_STEP_MS)
             self._last_growth = now_s
         elif calm:
-            lead = max(target, lead - SHRINK_MS_PER_S * dt)
+            lead = max(target, lead - _shrink(lead, target, dt))
         self.lead_ms = _clamp(lead)
         return self.lead_ms
 
@@ -131,6 +134,11 @@ class AdaptiveLead:
         window.append((now_s, value))
         while window and window[0][0] < now_s - WINDOW_S:
             window.popleft()
+
+
+def _shrink(ms: float, target: float, dt: float) -> float:
+    """How much a lead (or floor) of ``ms`` shrinks towards ``target`` in ``dt`` s of calm."""
+    return max(SHRINK_MS_PER_S * dt, (ms - target) * dt / SHRINK_TAU_S)
 
 
 def _clamp(ms: float) -> float:

@@ -11,6 +11,7 @@ from facesynth.web.lead import (
     MAX_STEP_MS,
     MIN_MS,
     SHRINK_MS_PER_S,
+    SHRINK_TAU_S,
     START_MS,
     AdaptiveLead,
 )
@@ -52,9 +53,10 @@ def test_a_stall_grows_it_at_once_and_it_shrinks_back_slowly_when_calm() -> None
     # calm: the stall leaves the window, but the lead waits CALM_S, then shrinks slowly
     t = _calm(lead, t, CALM_S - 0.3, rtt_ms=2.0)
     assert lead.lead_ms == pytest.approx(peak)
-    t = _calm(lead, t, 2.0, rtt_ms=2.0)
-    shrunk = peak - lead.lead_ms
-    assert shrunk == pytest.approx(2.0 * SHRINK_MS_PER_S, abs=0.6 * SHRINK_MS_PER_S)
+    t = _calm(lead, t, 1.0, rtt_ms=2.0)
+    assert settled < lead.lead_ms < peak - SHRINK_MS_PER_S * 0.5  # shrinking
+    t = _calm(lead, t, 3 * SHRINK_TAU_S, rtt_ms=2.0)
+    assert lead.lead_ms < settled + 0.1 * (peak - settled)  # mostly back within seconds
     _calm(lead, t, 60.0, rtt_ms=2.0)
     assert lead.lead_ms == pytest.approx(settled)  # back to what the link needs, never below
 

@@ -40,6 +40,10 @@ let lastDrawn = null;
 let retryMs = 500;
 let readyResolve;
 const ready = new Promise((resolve) => { readyResolve = resolve; });
+// The page's start-up, step by step (performance.now() ms from the navigation's start): what
+// window.decface.startup() says, so that what is on the path to ready can be seen.
+const startup = { module: performance.now() };
+const mark = (name) => { if (!(name in startup)) startup[name] = performance.now(); };
 
 function unpackPose(buf) {
   const h = new Float64Array(buf, 0, POSE_HEADER_DOUBLES);
@@ -105,13 +109,14 @@ function frame(ts) {
     aperture: pose.aperture,
   });
   if (frames.length > FRAME_LOG_MAX) frames.splice(0, frames.length - FRAME_LOG_MAX);
-  if (lastDrawn === null) { lastDrawn = ts; maybeReady(); }
+  if (lastDrawn === null) { lastDrawn = ts; mark("frame"); maybeReady(); }
   while (poses.length > 2 && poses[1].time < d - rate) poses.shift();
 }
 
 function maybeReady() {
   const clockReady = MODE === "browser" ? sound !== null && sound.running : clock.ready;
   if (hello && view && clockReady && lastDrawn !== null) {
+    mark("ready");
     readyResolve(true);
     showStatus();
   }
@@ -148,7 +153,8 @@ let pings = 0;
 function ping() {
   pings++;
   send({ op: "ping", id: nextId++, t: performance.now() });
-  pingTimer = setTimeout(ping, pings < 8 ? 10 : pings < 20 ? 100 : 1000);
+  // the first estimate from 4 rounds 2 ms apart (the fastest kept), then more in the background
+  pingTimer = setTimeout(ping, pings < 4 ? 2 : pings < 8 ? 10 : pings < 20 ? 100 : 1000);
 }
 
 async function prove(nonceHex, protocol) {
@@ -172,11 +178,16 @@ async function prove(nonceHex, protocol) {
 function onMessage(ev) {
   if (typeof ev.data !== "string") {
     if (ev.data.byteLength >= 16 && new Float64Array(ev.data, 0, 1)[0] === SOUND_MARKER) {
+      mark("sound");
       if (sound) sound.samples(ev.data);
       return;
     }
+    // browser mode: only the page's own device's poses (the link's first ones, sent before
+    // the page asked for its device, are the server device's)
+    if (MODE === "browser" && soundInfo === null) return;
     // one or more poses, each hello.pose_bytes long
     const size = hello ? hello.pose_bytes : ev.data.byteLength;
+    mark("poses");
     for (let at = 0; at + size <= ev.data.byteLength; at += size) addPose(unpackPose(ev.data.slice(at, at + size)));
     return;
   }
@@ -184,12 +195,17 @@ function onMessage(ev) {
   switch (msg.type) {
     case "challenge": prove(msg.nonce, msg.protocol); break;
     case "hello":
+      mark("hello");
       hello = msg; retryMs = 500; $("token-row").hidden = true;
       fillVoices(msg.voices, msg.default_voice);
       if (MODE === "browser") { poses = []; openSound(); } else { pings = 0; clearTimeout(pingTimer); ping(); }
       showStatus(); maybeReady();
       break;
-    case "pong": clock.add(msg.t, performance.now(), msg.device_time, msg.rate); maybeReady(); break;
+    case "pong":
+      clock.add(msg.t, performance.now(), msg.device_time, msg.rate);
+      if (clock.ready) mark("clock");
+      maybeReady();
+      break;
     case "epoch": if (MODE !== "browser") { poses = []; clock.reset(); pings = 0; clearTimeout(pingTimer); ping(); } break;
     case "status": status(msg.line); break;
     case "said": case "stopped": case "error": case "audio": {
@@ -206,6 +222,7 @@ function connect() {
   const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/link`;
   ws = new WebSocket(url);
   ws.binaryType = "arraybuffer";
+  ws.onopen = () => mark("link");
   ws.onmessage = onMessage;
   ws.onclose = (ev) => {
     clearTimeout(pingTimer);
@@ -233,7 +250,6 @@ function makeSound() {
   const rate = s.open(Number(params.get("rate")) || DEVICE_RATE);
   return { s, rate };
 }
-if (MODE === "browser") early = makeSound();
 
 // Browser mode: ask the gateway for this page's device, then play what it sends.
 async function openSound() {
@@ -242,6 +258,8 @@ async function openSound() {
   sound = s;
   try {
     const info = await request({ op: "audio", rate, latency_ms: s.latencyMs });
+    mark("device");
+    soundInfo = info;
     s.onReport = (heard, underrun, measured) => {
       const msg = { op: "heard", heard, underrun };
       for (const [k, v] of Object.entries(measured)) if (v !== null && Number.isFinite(v)) msg[k] = Math.min(v, 10000);
@@ -249,6 +267,7 @@ async function openSound() {
       maybeReady();
     };
     await s.start();
+    mark("worklet");
     soundInfo = info;
     showStatus();
   } catch (err) {
@@ -288,6 +307,7 @@ window.decface = {
   say,
   stop: () => request({ op: "stop" }),
   frameLog: () => frames.slice(),
+  startup: () => ({ ...startup }),
   displayDelayMs: DISPLAY_DELAY_MS,
   audio: MODE,
   // browser mode: the device frame heard at time_ms (timeOrigin + now), the underrun frames so
@@ -299,9 +319,12 @@ window.decface = {
   },
 };
 
+connect(); // the link first: the gateway's answer takes longest to come
+if (MODE === "browser") early = makeSound();
 loadMesh().then((mesh) => {
+  mark("mesh");
   view = new FaceView($("face"), mesh);
+  mark("view");
   requestAnimationFrame(frame);
   maybeReady();
 }).catch((err) => status(`cannot load the face: ${err.message}`));
-connect();
