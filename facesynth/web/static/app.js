@@ -91,9 +91,10 @@ function deviceTimeAt(ms) {
   return clock.ready ? [clock.deviceTime(ms), clock.rate] : null;
 }
 
+let held = false; // window.decface.hold(true): no frame drawn, the face stays as last drawn
 function frame(ts) {
   requestAnimationFrame(frame);
-  if (!view) return;
+  if (!view || held) return;
   const shownMs = ts + DISPLAY_DELAY_MS;
   const at = deviceTimeAt(shownMs);
   if (!at) return;
@@ -307,6 +308,9 @@ window.decface = {
   say,
   stop: () => request({ op: "stop" }),
   frameLog: () => frames.slice(),
+  // for tests that look at the picture: hold(true) draws no more frames (the face stays as the
+  // frame log's last frame shows it; the sound plays on), hold(false) draws again
+  hold: (on = true) => { held = Boolean(on); return frames.length; },
   startup: () => ({ ...startup }),
   displayDelayMs: DISPLAY_DELAY_MS,
   audio: MODE,
