@@ -3,6 +3,7 @@
     python3 bench/web_sync_bench.py                        # 8 utterances, both sizes' fps
     python3 bench/web_sync_bench.py --utterances 20 --json web.json
     python3 bench/web_sync_bench.py --mode browser         # only /?audio=browser
+    python3 bench/web_sync_bench.py --mode browser --size 1280x800 --pages 20
 
 Starts, as a user does, ``decface server --device sounddevice --output pulse`` against a private
 PulseAudio daemon with a null sink (bench/rig/pulse.py; the monitor captured by ``parec`` in a
@@ -55,7 +56,7 @@ from bench.rig.pulse import missing_packages  # noqa: E402
 from bench.rig.system import running_system  # noqa: E402
 
 TARGETS = {"median_ms": 15.0, "ready_ms": 1000.0, "fps_512": 60.0}
-BROWSER_TARGETS = {"median_ms": 10.0, "p95_ms": 20.0}
+BROWSER_TARGETS = {"median_ms": 10.0, "p95_ms": 20.0, "text_ms": 250.0}
 NOW_JS = "performance.timeOrigin + performance.now()"
 
 
@@ -92,7 +93,28 @@ def _launch(pw: Any, env: dict[str, str] | None = None) -> Any:
     )
 
 
-def run(n_utterances: int, tmp: Path) -> dict[str, Any]:
+def startup_steps(page: Any) -> dict[str, float]:
+    """The page's start-up steps (``window.decface.startup()``: ms from the navigation's start
+    at which each was done)."""
+    return {k: float(v) for k, v in page.evaluate("window.decface.startup()").items()}
+
+
+def open_ready(browser: Any, url: str, size: tuple[int, int], fig: dict[str, Any]) -> None:
+    """Page open -> ``window.decface.ready``, three fresh pages: the times and their steps."""
+    ready_ms, steps = [], []
+    for _ in range(3):
+        p = browser.new_page(viewport={"width": size[0], "height": size[1]})
+        t = time.monotonic()
+        p.goto(url)
+        p.evaluate("window.decface.ready")
+        ready_ms.append(1000 * (time.monotonic() - t))
+        steps.append(startup_steps(p))
+        p.close()
+    fig["ready_ms"] = ready_ms
+    fig["startup_ms"] = {k: float(np.median([s[k] for s in steps if k in s])) for k in steps[-1]}
+
+
+def run(n_utterances: int, tmp: Path, size: tuple[int, int] = (512, 320)) -> dict[str, Any]:
     import trio
     from playwright.sync_api import sync_playwright
 
@@ -110,16 +132,9 @@ def run(n_utterances: int, tmp: Path) -> dict[str, Any]:
         url = wait_for_log(web_log, r"decface web: open (\S+)", web, 60).group(1)
         with sync_playwright() as pw:
             browser = _launch(pw)
-            ready_ms = []
-            for _ in range(3):  # page open → ready, a fresh page each time
-                p = browser.new_page(viewport={"width": 512, "height": 320})
-                t = time.monotonic()
-                p.goto(url)
-                p.evaluate("window.decface.ready")
-                ready_ms.append(1000 * (time.monotonic() - t))
-                p.close()
-            fig["ready_ms"] = ready_ms
-            page = browser.new_page(viewport={"width": 512, "height": 320})
+            open_ready(browser, url, size, fig)  # page open -> ready, a fresh page each time
+            fig["size"] = list(size)
+            page = browser.new_page(viewport={"width": size[0], "height": size[1]})
             page.goto(url)
             page.evaluate("window.decface.ready")
             fig["fps_512"] = fps(page)
@@ -162,7 +177,13 @@ def run(n_utterances: int, tmp: Path) -> dict[str, Any]:
     return fig
 
 
-def run_browser(n_utterances: int, tmp: Path, ctx_rate: int | None = None) -> dict[str, Any]:
+def run_browser(
+    n_utterances: int,
+    tmp: Path,
+    ctx_rate: int | None = None,
+    size: tuple[int, int] = (512, 320),
+    pages: int = 0,
+) -> dict[str, Any]:
     """The ``/?audio=browser`` figures: the page speaks; Chromium's sound is captured."""
     from playwright.sync_api import sync_playwright
 
@@ -208,16 +229,11 @@ def run_browser(n_utterances: int, tmp: Path, ctx_rate: int | None = None) -> di
             url = m.group(1) + "?audio=browser" + (f"&rate={ctx_rate}" if ctx_rate else "")
             with sync_playwright() as pw, MonitorCapture(pa, tmp / "browser_cap.bin") as cap:
                 browser = _launch(pw, env={**os.environ, **pa.env})
-                ready_ms = []
-                for _ in range(3):
-                    p = browser.new_page(viewport={"width": 512, "height": 320})
-                    t = time.monotonic()
-                    p.goto(url)
-                    p.evaluate("window.decface.ready")
-                    ready_ms.append(1000 * (time.monotonic() - t))
-                    p.close()
-                fig["ready_ms"] = ready_ms
-                page = browser.new_page(viewport={"width": 512, "height": 320})
+                open_ready(browser, url, size, fig)
+                fig["size"] = list(size)
+                if pages:
+                    fig["pages"] = many_pages(browser, url, pages, audio)
+                page = browser.new_page(viewport={"width": size[0], "height": size[1]})
                 page.goto(url)
                 page.evaluate("window.decface.ready")
                 offset_before = page_clock(page)
@@ -267,6 +283,7 @@ def run_browser(n_utterances: int, tmp: Path, ctx_rate: int | None = None) -> di
                 fig["output_latency_ms"] = state["outputLatencyMs"]
                 fig["display_delay_ms"] = page.evaluate("window.decface.displayDelayMs")
                 fig["fps_512"] = fps(page)
+                fig["lead_ms"] = device_lead_ms(audio, state["device"])
                 browser.close()
             frames = np.array(
                 [(f["time_ms"] * 1e6 + offset, float(f["aperture"])) for f in log],
@@ -293,6 +310,95 @@ def run_browser(n_utterances: int, tmp: Path, ctx_rate: int | None = None) -> di
     return fig
 
 
+def device_lead_ms(audio_port: int, device: int) -> float:
+    """The lead (ms) a browser-mode page's device has now (the adaptive lead)."""
+    from audioserver.blocking import BlockingAudioClient
+
+    with BlockingAudioClient.connect(f"127.0.0.1:{audio_port}") as client:
+        info = client.list_devices()[device]
+    return 1000 * float(info["lead_frames"]) / float(info["rate"])
+
+
+def lateness_ms(log: list[dict[str, Any]], states: list[dict[str, Any]], utt: int, t0: int) -> Any:
+    """How late (ms; + = the face shows an earlier moment than the one heard) the frames of
+    utterance ``utt`` were, against the page's own device clock: each frame's utterance time
+    against the device frame heard at its on-screen time (the page's ``soundState()``
+    readings, interpolated), less T0."""
+    st = sorted((s["time_ms"], s["heard"]) for s in states if s and s["heard"] is not None)
+    rate = next(s["rate"] for s in states if s)
+    mine = [f for f in log if f["utterance"] == utt]
+    if not mine or len(st) < 2:
+        return None
+    at = np.array([f["time_ms"] for f in mine])
+    heard = np.interp(at, [a for a, _ in st], [h for _, h in st])
+    return 1000 * ((heard - t0) / rate - np.array([f["local_s"] for f in mine]))
+
+
+def many_pages(browser: Any, url: str, n: int, audio_port: int) -> dict[str, Any]:
+    """``n`` browser-mode pages at once in one Chromium, each speaking its own text at once:
+    each page's lateness (its frames against its own device clock), underruns and lead."""
+    pages = [browser.new_page(viewport={"width": 512, "height": 320}) for _ in range(n)]
+    for p in pages:
+        p.goto(url)
+    for p in pages:
+        p.evaluate("window.decface.ready")
+    for i, p in enumerate(pages):
+        p.evaluate(
+            "([i]) => { window.said = null; window.decface.say(`Page ${i} speaks its own text.`)"
+            ".then((r) => { window.said = r; }, (e) => { window.said = {error: String(e)}; }); }",
+            [i],
+        )
+    states: list[list[dict[str, Any]]] = [[] for _ in pages]
+    said: list[Any] = [None] * n
+    t_end = time.monotonic() + 60
+    while time.monotonic() < t_end:
+        for i, p in enumerate(pages):
+            states[i].append(p.evaluate("window.decface.soundState()"))
+            if said[i] is None:
+                said[i] = p.evaluate("window.said")
+        if all(s is not None for s in said):
+            last = max(s.get("t0", 0) + s.get("frames", 0) for s in said)
+            if all(st[-1]["heard"] is not None and st[-1]["heard"] > last + 8000 for st in states):
+                break
+        time.sleep(0.1)
+    late, underrun, lead = [], [], []
+    for p, st, s in zip(pages, states, said, strict=True):
+        underrun.append(int(st[-1]["underrun"]))
+        lead.append(device_lead_ms(audio_port, st[-1]["device"]))
+        if s is None or "error" in s:
+            continue
+        ms = lateness_ms(p.evaluate("window.decface.frameLog()"), st, s["utterance"], s["t0"])
+        if ms is not None:
+            late.append(float(np.median(ms)))
+    for p in pages:
+        p.close()
+    return {
+        "pages": n,
+        "spoken": sum(s is not None and "error" not in s for s in said),
+        "late_median_ms": late,
+        "underrun_frames": underrun,
+        "lead_ms": lead,
+    }
+
+
+def report_pages(pages: dict[str, Any]) -> str:
+    late = np.abs(np.array(pages["late_median_ms"] or [np.nan]))
+    return (
+        f"  {pages['pages']} pages at once, each its own text ({pages['spoken']} spoken, "
+        f"{len(pages['late_median_ms'])} shown): |lateness| median {np.median(late):.1f} ms, "
+        f"worst page {np.max(late):.1f} ms (frames against each page's own device clock); "
+        f"pages with underruns {sum(1 for u in pages['underrun_frames'] if u)}; lead median "
+        f"{np.median(pages['lead_ms']):.0f} ms, max {np.max(pages['lead_ms']):.0f} ms"
+    )
+
+
+def report_startup(fig: dict[str, Any]) -> str:
+    steps = sorted(fig.get("startup_ms", {}).items(), key=lambda kv: kv[1])
+    return "  start-up steps (median ms from navigation): " + ", ".join(
+        f"{k} {v:.0f}" for k, v in steps
+    )
+
+
 def report_browser(fig: dict[str, Any]) -> str:
     sync = fig["sync"]
     lag = sync["lag"]
@@ -309,12 +415,16 @@ def report_browser(fig: dict[str, Any]) -> str:
             f"{BROWSER_TARGETS['median_ms']:g}), |lag| p95 {av_f(lag['p95_abs_ms'])} ms "
             f"(target <= {BROWSER_TARGETS['p95_ms']:g}), max {av_f(lag['max_abs_ms'])} ms",
             f"  text -> first heard sample (decface.say -> heard): median "
-            f"{av_f(sync['text_to_heard']['median_ms'])} ms, p95 "
-            f"{av_f(sync['text_to_heard']['p95_ms'])} ms",
+            f"{av_f(sync['text_to_heard']['median_ms'])} ms (target <= "
+            f"{BROWSER_TARGETS['text_ms']:g}), p95 {av_f(sync['text_to_heard']['p95_ms'])} ms",
             f"  page open -> ready (audio running): median {np.median(fig['ready_ms']):.0f} ms "
-            f"({', '.join(f'{x:.0f}' for x in fig['ready_ms'])}); underrun frames "
-            f"{fig['underrun_frames']}; frames/s {fig['fps_512']:.1f} at 512x320",
+            f"(target <= {TARGETS['ready_ms']:g}; "
+            f"{', '.join(f'{x:.0f}' for x in fig['ready_ms'])}); underrun frames "
+            f"{fig['underrun_frames']}; frames/s {fig['fps_512']:.1f} at "
+            f"{fig['size'][0]}x{fig['size'][1]}; adaptive lead at the end {fig['lead_ms']:.0f} ms",
+            report_startup(fig),
         ]
+        + ([report_pages(fig["pages"])] if "pages" in fig else [])
     )
 
 
@@ -333,8 +443,9 @@ def report(fig: dict[str, Any]) -> str:
         f"{av_f(sync['text_to_heard']['p95_ms'])} ms",
         f"  page open -> ready: median {np.median(fig['ready_ms']):.0f} ms "
         f"(target <= {TARGETS['ready_ms']:g}; {', '.join(f'{x:.0f}' for x in fig['ready_ms'])})",
-        f"  frames/s drawn: {fig['fps_512']:.1f} at 512x320 (target {TARGETS['fps_512']:g}), "
-        f"{fig['fps_1280']:.1f} at 1280x800",
+        f"  frames/s drawn: {fig['fps_512']:.1f} at {fig['size'][0]}x{fig['size'][1]} "
+        f"(target {TARGETS['fps_512']:g} at 512x320), {fig['fps_1280']:.1f} at 1280x800",
+        report_startup(fig),
     ]
     return "\n".join(lines)
 
@@ -355,19 +466,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--mode", choices=("both", "server", "browser"), default="both", help="which page mode"
     )
+    ap.add_argument(
+        "--size",
+        default="512x320",
+        help="the measured page's viewport, WxH (e.g. 1280x800; default 512x320)",
+    )
+    ap.add_argument(
+        "--pages",
+        type=int,
+        default=0,
+        help="browser mode: also N pages at once, each speaking its own text (e.g. 20)",
+    )
     args = ap.parse_args(argv)
     missing = missing_packages(capture=True)
     if missing or not os.path.exists(CHROMIUM):
         print(f"skipped: needs {', '.join(missing) or CHROMIUM}")
         return 0
+    w, _, h = args.size.partition("x")
+    size = (int(w), int(h))
     fig: dict[str, Any] = {}
     if args.mode in ("both", "server"):
         with tempfile.TemporaryDirectory(prefix="web_sync_") as tmp:
-            fig["server"] = run(args.utterances, Path(tmp))
+            fig["server"] = run(args.utterances, Path(tmp), size)
         print(report(fig["server"]))
     if args.mode in ("both", "browser"):
         with tempfile.TemporaryDirectory(prefix="web_sync_browser_") as tmp:
-            fig["browser"] = run_browser(args.utterances, Path(tmp), args.context_rate)
+            fig["browser"] = run_browser(
+                args.utterances, Path(tmp), args.context_rate, size, args.pages
+            )
         print(report_browser(fig["browser"]))
     if args.json:
         args.json.write_text(json.dumps(avb._jsonable(fig), indent=1) + "\n")

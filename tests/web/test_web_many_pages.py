@@ -1,0 +1,68 @@
+"""Twenty pages at once in one Chromium, each speaking its own text: each is accepted as its own
+utterance, and no page shows its utterance late — each frame's utterance time, by the page's
+frame log, against the audio server's device clock at the moment the frame is on screen."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from audioserver.blocking import BlockingAudioClient
+from tests.web.web_rig import chromium, web_system
+
+pytestmark = pytest.mark.long
+
+PAGES = 20
+#: Generous bounds for a loaded 2-core CI machine (ms): the bench measures the real figure.
+LATE_MEDIAN_MS = 40.0
+LATE_P95_MS = 80.0
+
+
+def _device_clock(audio_port: int, samples: int = 20) -> tuple[float, float]:
+    """(rate, device frame at CLOCK_MONOTONIC 0) of the audio server's device 0, from its own
+    readings (each stamped on the server's monotonic clock, the machine's)."""
+    with BlockingAudioClient.connect(f"127.0.0.1:{audio_port}") as client:
+        readings = [client.get_time(0) for _ in range(samples)]
+    rate = readings[0].rate
+    return rate, float(np.median([r.time - r.monotonic_ns * rate / 1e9 for r in readings]))
+
+
+def test_twenty_pages_at_once_each_speak_their_own_text_and_none_is_late(tmp_path) -> None:
+    with web_system(tmp_path) as system, chromium() as browser:
+        pages = [browser.new_page() for _ in range(PAGES)]
+        for page in pages:
+            page.goto(system.url + "?audio=server")
+        for page in pages:
+            page.evaluate("window.decface.ready")
+        # a page's times are epoch ms (performance.timeOrigin + now(): the system clock, as
+        # Python's time.time()); onto CLOCK_MONOTONIC, where the device clock's readings are
+        # (timed evaluations, as the bench does, would take minutes with twenty pages drawing)
+        offset = time.monotonic_ns() - time.time_ns()
+        # all twenty at once (each page's say is its own request), then the answers
+        for i, page in enumerate(pages):
+            page.evaluate(
+                "([i]) => { window.said = window.decface.say(`Page ${i}.`, "
+                "{rate: 600}); }",
+                [i],
+            )
+        said = [page.evaluate("window.said") for page in pages]
+        last_end = max(s["t0"] + s["frames"] for s in said)
+        rate, zero = _device_clock(system.ports[0])
+        until = time.monotonic() + (last_end - (zero + time.monotonic_ns() * rate / 1e9)) / rate
+        time.sleep(max(0.0, until - time.monotonic()) + 1.0)
+        logs = [page.evaluate("window.decface.frameLog()") for page in pages]
+    assert len({s["utterance"] for s in said}) == PAGES  # each its own utterance
+    late_ms = []
+    for s, log in zip(said, logs, strict=True):
+        mine = [f for f in log if f["utterance"] == s["utterance"]]
+        assert mine, f"page of utterance {s['utterance']} never showed it"
+        local = np.array([f["local_s"] for f in mine])
+        assert np.all(np.diff(local) >= 0)
+        mono_ns = np.array([f["time_ms"] for f in mine]) * 1e6 + offset
+        # where the utterance is on the device clock when the frame is on screen
+        due = (zero + mono_ns * rate / 1e9 - s["t0"]) / rate
+        late_ms.append(float(np.median(1000 * (due - local))))
+    late = np.abs(np.array(late_ms))
+    assert np.median(late) < LATE_MEDIAN_MS and np.percentile(late, 95) < LATE_P95_MS, late_ms
