@@ -101,3 +101,25 @@ def chromium(env: dict[str, str] | None = None) -> Iterator[Any]:
                 ctx.close()
     finally:
         shutil.rmtree(profile, ignore_errors=True)
+
+
+@contextmanager
+def chromium_browser(env: dict[str, str] | None = None) -> Iterator[Any]:
+    """A headless Chromium as :func:`chromium`, whose ``new_page()`` opens each page in a
+    context (a window) of its own — so that every page is in front and draws its frames (a
+    background tab of one window draws none); skip if missing."""
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is not installed (scripts/setup.sh --test installs it)")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM,
+            headless=True,
+            args=chromium_args(),
+            ignore_default_args=MUTED,
+            env=env,
+        )
+        try:
+            yield browser
+        finally:
+            browser.close()
