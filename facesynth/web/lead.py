@@ -8,11 +8,13 @@ latency: ttsd puts an utterance's T0 past it, so text → first heard sample gro
 the lead is what this link needs now (:class:`AdaptiveLead`, pure: the gateway feeds it each
 report of the page):
 
-* **need** = the page's output latency (the samples the worklet has rendered that are not yet
-  heard: ``AudioContext.outputLatency`` + ``baseLatency`` + a render quantum) + the longest gap
-  between two takes in the last :data:`WINDOW_S` (the take/report cadence, the page's and the
-  gateway's stalls included) + the longest round trip of that exchange the page measured (a
-  report sent → its samples received) + :data:`MARGIN_MS`;
+* **need** = the most of the lead the link used in the last :data:`WINDOW_S` — the lead less
+  the page's low-water mark (the fewest samples its worklet's ring held between two reports):
+  the page's output latency (samples rendered, not yet heard: ``AudioContext.outputLatency`` +
+  ``baseLatency`` + a render quantum) and the gap and round trip of that take/report exchange,
+  stalls included, as they came together — + :data:`MARGIN_MS`.  A page that states no
+  low-water mark: its output latency + the longest gap between two takes + the longest round
+  trip it measured (a report sent → its samples received), each the most in the window;
 * **grow at once** when the need rises above the lead (jitter rose), when the ring ran nearly
   dry (the page's low-water mark under :data:`LOW_MS`), and by half again plus the gap's length
   when an underrun happened (the worklet ran dry: the audio server made a
@@ -67,6 +69,7 @@ class AdaptiveLead:
     underruns: int = 0
     _gaps: deque[tuple[float, float]] = field(default_factory=deque)
     _rtts: deque[tuple[float, float]] = field(default_factory=deque)
+    _used: deque[tuple[float, float]] = field(default_factory=deque)
     _last_take: float | None = None
     _last_growth: float = float("-inf")
     _last_seen: float | None = None
@@ -81,8 +84,12 @@ class AdaptiveLead:
 
     @property
     def need_ms(self) -> float:
-        """The lead the link needs now (ms): output latency + longest gap + longest round
-        trip + margin."""
+        """The lead the link needs now (ms): the most of it that was used in the window (the
+        lead less the page's low-water mark: the output latency and the gap and round trip of
+        the same exchange, as they were), or where the page states no low-water mark, output
+        latency + longest gap + longest round trip; and the margin."""
+        if self._used:
+            return max(u for _, u in self._used) + MARGIN_MS
         gap = max((g for _, g in self._gaps), default=0.0)
         rtt = max((r for _, r in self._rtts), default=0.0)
         return self.output_ms + gap + rtt + MARGIN_MS
@@ -108,6 +115,8 @@ class AdaptiveLead:
         self._last_take = now_s
         if rtt_ms is not None:
             self._keep(self._rtts, now_s, rtt_ms)
+        if low_ms is not None:
+            self._keep(self._used, now_s, max(0.0, self.lead_ms - low_ms))
         lead = self.lead_ms
         dt = 0.0 if self._last_seen is None else now_s - self._last_seen
         self._last_seen = now_s

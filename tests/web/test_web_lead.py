@@ -28,11 +28,26 @@ def _calm(lead: AdaptiveLead, t: float, seconds: float, *, gap_s: float = 0.02, 
     return t
 
 
+def test_with_a_low_water_mark_it_settles_on_the_lead_the_link_used() -> None:
+    """The page's ring at its emptiest held the lead less what the link used (output latency,
+    gap and round trip together): the lead settles on that used part and the margin."""
+    lead = AdaptiveLead(100.0)
+    t = 0.0
+    for _ in range(600):  # 12 s of reports every 20 ms; the link uses 45 ms of the lead
+        t += 0.02
+        lead.observe(
+            t, underrun_frames=0, rate=RATE, output_ms=20.0, rtt_ms=30.0, low_ms=lead.lead_ms - 45.0
+        )
+    assert lead.lead_ms == pytest.approx(45.0 + MARGIN_MS, abs=0.5)
+    # the sum of the separate worsts (20 + 20 + 30) would have asked for more
+    assert lead.lead_ms < 20.0 + 20.0 + 30.0 + MARGIN_MS
+
+
 def test_it_opens_with_the_pages_output_latency_and_settles_on_what_the_link_needs() -> None:
     assert AdaptiveLead.initial_ms(None) == START_MS
     assert AdaptiveLead.initial_ms(25.0) == START_MS + 25.0
     lead = AdaptiveLead(AdaptiveLead.initial_ms(25.0))
-    _calm(lead, 0.0, 10.0, output_ms=25.0, rtt_ms=3.0, low_ms=30.0)
+    _calm(lead, 0.0, 10.0, output_ms=25.0, rtt_ms=3.0)
     # output latency + the 20 ms cadence + the round trip + the margin, no more
     assert lead.need_ms == pytest.approx(25.0 + 20.0 + 3.0 + MARGIN_MS)
     assert lead.lead_ms == pytest.approx(lead.need_ms)
@@ -78,7 +93,7 @@ def test_an_underrun_grows_it_by_half_again_and_the_dry_spell() -> None:
 
 def test_a_nearly_dry_ring_grows_it_before_it_runs_dry() -> None:
     lead = AdaptiveLead(60.0)
-    t = _calm(lead, 0.0, 6.0, output_ms=5.0, rtt_ms=1.0, low_ms=20.0)
+    t = _calm(lead, 0.0, 6.0, output_ms=5.0, rtt_ms=1.0)
     before = lead.lead_ms
     lead.observe(t + 0.02, underrun_frames=0, rate=RATE, low_ms=1.0)
     assert lead.lead_ms > before + MARGIN_MS
