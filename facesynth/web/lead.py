@@ -16,7 +16,7 @@ report of the page):
   low-water mark: its output latency + the longest gap between two takes + the longest round
   trip it measured (a report sent → its samples received), each the most in the window;
 * **grow at once** when the need rises above the lead (jitter rose), when the ring ran nearly
-  dry (the page's low-water mark under :data:`LOW_MS`), and by half again plus the gap's length
+  dry (the page's low-water mark under :data:`LOW_MS`), and by a fifth plus the dry spell
   when an underrun happened (the worklet ran dry: the audio server made a
   ``clock_discontinuity`` of it, and the utterance goes on from where the sound stalled);
 * **shrink slowly** when calm — no growth for :data:`CALM_S` — by its excess over the need in
@@ -35,7 +35,7 @@ from protocol.audio_ops import STREAM_LEAD_MAX_MS
 
 #: The lead a page's device opens with before anything is measured (ms): its output latency as
 #: the page states it is added (:meth:`AdaptiveLead.initial_ms`).
-START_MS: float = 60.0
+START_MS: float = 120.0
 #: The shortest and longest lead this controller sets (ms).
 MIN_MS: float = 40.0
 MAX_MS: float = min(1000.0, STREAM_LEAD_MAX_MS)
@@ -54,7 +54,7 @@ SHRINK_TAU_S: float = 4.0
 #: The most one step may lengthen the lead (ms).
 MAX_STEP_MS: float = 40.0
 #: After an underrun the lead grows by this factor (and the underrun's own length).
-UNDERRUN_GROWTH: float = 1.5
+UNDERRUN_GROWTH: float = 1.2
 
 
 @dataclass

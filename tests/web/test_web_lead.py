@@ -13,6 +13,7 @@ from facesynth.web.lead import (
     SHRINK_MS_PER_S,
     SHRINK_TAU_S,
     START_MS,
+    UNDERRUN_GROWTH,
     AdaptiveLead,
 )
 
@@ -56,7 +57,7 @@ def test_it_opens_with_the_pages_output_latency_and_settles_on_what_the_link_nee
 
 def test_a_stall_grows_it_at_once_and_it_shrinks_back_slowly_when_calm() -> None:
     lead = AdaptiveLead(AdaptiveLead.initial_ms(10.0))
-    t = _calm(lead, 0.0, 8.0, output_ms=10.0, rtt_ms=2.0)
+    t = _calm(lead, 0.0, 40.0, output_ms=10.0, rtt_ms=2.0)
     settled = lead.lead_ms
     # the page's main thread stalls for 150 ms: the next report comes that late
     t += 0.15
@@ -76,7 +77,7 @@ def test_a_stall_grows_it_at_once_and_it_shrinks_back_slowly_when_calm() -> None
     assert lead.lead_ms == pytest.approx(settled)  # back to what the link needs, never below
 
 
-def test_an_underrun_grows_it_by_half_again_and_the_dry_spell() -> None:
+def test_an_underrun_grows_it_by_a_fifth_and_the_dry_spell() -> None:
     lead = AdaptiveLead(80.0)
     t = _calm(lead, 0.0, 6.0, output_ms=20.0, rtt_ms=2.0)
     before = lead.lead_ms
@@ -85,10 +86,10 @@ def test_an_underrun_grows_it_by_half_again_and_the_dry_spell() -> None:
     lead.observe(t, underrun_frames=dry, rate=RATE)
     assert lead.underruns == 1
     t = _calm(lead, t, 0.5)
-    assert lead.lead_ms == pytest.approx(before * 1.5 + 100.0)
+    assert lead.lead_ms == pytest.approx(before * UNDERRUN_GROWTH + 100.0)
     # the same counter again is no new underrun
     lead.observe(t + 0.02, underrun_frames=dry, rate=RATE)
-    assert lead.underruns == 1 and lead.lead_ms == pytest.approx(before * 1.5 + 100.0)
+    assert lead.underruns == 1 and lead.lead_ms == pytest.approx(before * UNDERRUN_GROWTH + 100.0)
 
 
 def test_a_nearly_dry_ring_grows_it_before_it_runs_dry() -> None:
