@@ -356,11 +356,15 @@ def many_pages(browser: Any, url: str, n: int, audio_port: int) -> dict[str, Any
             states[i].append(p.evaluate("window.decface.soundState()"))
             if said[i] is None:
                 said[i] = p.evaluate("window.said")
-        if all(s is not None for s in said):
-            last = max(s.get("t0", 0) + s.get("frames", 0) for s in said)
-            if all(st[-1]["heard"] is not None and st[-1]["heard"] > last + 8000 for st in states):
-                break
+        # each page's device has its own clock: done when each has played its own text
+        if all(
+            s is not None
+            and ("error" in s or (st[-1] and (st[-1]["heard"] or 0) > s["t0"] + s["frames"]))
+            for s, st in zip(said, states, strict=True)
+        ):
+            break
         time.sleep(0.1)
+    time.sleep(0.5)
     late, underrun, lead = [], [], []
     for p, st, s in zip(pages, states, said, strict=True):
         underrun.append(int(st[-1]["underrun"]))
