@@ -48,6 +48,10 @@ let lastDrawn = null;
 let retryMs = 500;
 let readyResolve;
 const ready = new Promise((resolve) => { readyResolve = resolve; });
+// The page's start-up, step by step (performance.now() ms from the navigation's start): what
+// window.decface.startup() says, so that what is on the path to ready can be seen.
+const startup = { module: performance.now() };
+const mark = (name) => { if (!(name in startup)) startup[name] = performance.now(); };
 
 // The device time (frames, fractional) heard at page time ms; null when unknown.  Server mode:
 // the clock's offset, estimated at each pong, not here.
@@ -63,12 +67,13 @@ function deviceTimeAt(ms) {
   return clock.ready ? clock.deviceTime(ms) : null;
 }
 
+let held = false; // window.decface.hold(true): no frame drawn, the face stays as last drawn
 const deviceRate = () => (MODE === "browser" ? sound.rate : clock.rate);
 
 // One frame: nothing in it allocates, parses or touches the layout.
 function frame(ts) {
   requestAnimationFrame(frame);
-  if (!view) return;
+  if (!view || held) return;
   const t0 = performance.now();
   const shownMs = ts + DISPLAY_DELAY_MS;
   const d = deviceTimeAt(shownMs);
@@ -87,12 +92,13 @@ function frame(ts) {
   const t4 = performance.now();
   stats.add(0, t1 - t0); stats.add(1, t2 - t1); stats.add(2, t3 - t2); stats.add(3, t4 - t3);
   stats.frame(ts);
-  if (lastDrawn === null) { lastDrawn = ts; maybeReady(); }
+  if (lastDrawn === null) { lastDrawn = ts; mark("frame"); maybeReady(); }
 }
 
 function maybeReady() {
   const clockReady = MODE === "browser" ? sound !== null && sound.running : clock.ready;
   if (hello && view && clockReady && lastDrawn !== null) {
+    mark("ready");
     readyResolve(true);
     showStatus();
   }
@@ -129,7 +135,8 @@ let pings = 0;
 function ping() {
   pings++;
   send({ op: "ping", id: nextId++, t: performance.now() });
-  pingTimer = setTimeout(ping, pings < 8 ? 10 : pings < 20 ? 100 : 1000);
+  // the first estimate from 4 rounds 2 ms apart (the fastest kept), then more in the background
+  pingTimer = setTimeout(ping, pings < 4 ? 2 : pings < 8 ? 10 : pings < 20 ? 100 : 1000);
 }
 
 async function prove(nonceHex, protocol) {
@@ -153,11 +160,16 @@ async function prove(nonceHex, protocol) {
 function onMessage(ev) {
   if (typeof ev.data !== "string") {
     if (ev.data.byteLength >= 16 && new Float64Array(ev.data, 0, 1)[0] === SOUND_MARKER) {
+      mark("sound");
       if (sound) sound.samples(ev.data);
       return;
     }
+    // browser mode: only the page's own device's poses (the link's first ones, sent before
+    // the page asked for its device, are the server device's)
+    if (MODE === "browser" && soundInfo === null) return;
     // one or more poses, each hello.pose_bytes long
     const t = performance.now();
+    mark("poses");
     poses.addMessage(ev.data, hello ? hello.pose_bytes : ev.data.byteLength);
     stats.add(4, performance.now() - t);
     return;
@@ -166,12 +178,17 @@ function onMessage(ev) {
   switch (msg.type) {
     case "challenge": prove(msg.nonce, msg.protocol); break;
     case "hello":
+      mark("hello");
       hello = msg; retryMs = 500; $("token-row").hidden = true;
       fillVoices(msg.voices, msg.default_voice);
       if (MODE === "browser") { poses.clear(); openSound(); } else { pings = 0; clearTimeout(pingTimer); ping(); }
       showStatus(); maybeReady();
       break;
-    case "pong": clock.add(msg.t, performance.now(), msg.device_time, msg.rate); maybeReady(); break;
+    case "pong":
+      clock.add(msg.t, performance.now(), msg.device_time, msg.rate);
+      if (clock.ready) mark("clock");
+      maybeReady();
+      break;
     case "epoch": if (MODE !== "browser") { poses.clear(); clock.reset(); pings = 0; clearTimeout(pingTimer); ping(); } break;
     case "status": status(msg.line); break;
     case "said": case "stopped": case "error": case "audio": {
@@ -188,6 +205,7 @@ function connect() {
   const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/link`;
   ws = new WebSocket(url);
   ws.binaryType = "arraybuffer";
+  ws.onopen = () => mark("link");
   ws.onmessage = onMessage;
   ws.onclose = (ev) => {
     clearTimeout(pingTimer);
@@ -207,14 +225,32 @@ function connect() {
   };
 }
 
+// Browser mode: this page's AudioContext and its worklet's module, made at once (while the link
+// and the device open, not after them).
+let early = null;
+function makeSound() {
+  const s = new BrowserSound(); // takes the samples that come before it is started
+  const rate = s.open(Number(params.get("rate")) || DEVICE_RATE);
+  return { s, rate };
+}
+
 // Browser mode: ask the gateway for this page's device, then play what it sends.
 async function openSound() {
-  const s = new BrowserSound(); // takes the samples that come before it is started
+  const { s, rate } = early || makeSound();
+  early = null;
   sound = s;
   try {
-    const info = await request({ op: "audio", rate: s.open(Number(params.get("rate")) || DEVICE_RATE) });
-    s.onReport = (heard, underrun) => { send({ op: "heard", heard, underrun }); maybeReady(); };
+    const info = await request({ op: "audio", rate, latency_ms: s.latencyMs });
+    mark("device");
+    soundInfo = info;
+    s.onReport = (heard, underrun, measured) => {
+      const msg = { op: "heard", heard, underrun };
+      for (const [k, v] of Object.entries(measured)) if (v !== null && Number.isFinite(v)) msg[k] = Math.min(v, 10000);
+      send(msg);
+      maybeReady();
+    };
     await s.start();
+    mark("worklet");
     soundInfo = info;
     showStatus();
   } catch (err) {
@@ -257,6 +293,10 @@ window.decface = {
   // frames drawn so far, and where their time went since the last reset
   frameCount: () => frames.count,
   frameStats: (opts = {}) => { const s = stats.summary(); if (opts.reset) stats.reset(); return s; },
+  // for tests that look at the picture: hold(true) draws no more frames (the face stays as the
+  // frame log's last frame shows it; the sound plays on), hold(false) draws again
+  hold: (on = true) => { held = Boolean(on); return frames.count; },
+  startup: () => ({ ...startup }),
   displayDelayMs: DISPLAY_DELAY_MS,
   audio: MODE,
   // browser mode: the device frame heard at time_ms (timeOrigin + now), the underrun frames so
@@ -268,9 +308,12 @@ window.decface = {
   },
 };
 
+connect(); // the link first: the gateway's answer takes longest to come
+if (MODE === "browser") early = makeSound();
 loadMesh().then((mesh) => {
+  mark("mesh");
   view = new FaceView($("face"), mesh);
+  mark("view");
   requestAnimationFrame(frame);
   maybeReady();
 }).catch((err) => status(`cannot load the face: ${err.message}`));
-connect();
