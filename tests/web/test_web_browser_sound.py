@@ -17,11 +17,23 @@ import pytest
 from audioserver.blocking import BlockingAudioClient
 from bench.rig.pulse import MonitorCapture, missing_packages, pulse_daemon
 from tests.web.web_rig import chromium, web_system
+from ttsd import api
 
 pytestmark = pytest.mark.long
 
 #: The null sink's rate (the browser plays at its own and PulseAudio resamples).
 SINK_RATE = 16000
+#: A 10 ms block of the sink is speech above this RMS (of int16 samples).
+LOUD_RMS = 300
+TEXT = "Bob may map a mop."
+
+
+def loud_seconds(samples: np.ndarray, rate: int) -> float:
+    """Seconds of ``samples`` in 10 ms blocks louder than :data:`LOUD_RMS`."""
+    n = rate // 100
+    x = np.asarray(samples, dtype=np.float64)
+    blocks = x[: len(x) // n * n].reshape(-1, n)
+    return float((np.sqrt((blocks**2).mean(axis=1)) > LOUD_RMS).sum() * n / rate)
 
 
 def test_the_page_is_the_sound_device_and_its_mouth_follows_what_it_plays(tmp_path: Path) -> None:
@@ -44,7 +56,7 @@ def test_the_page_is_the_sound_device_and_its_mouth_follows_what_it_plays(tmp_pa
             device = state["device"]
             rate = state["rate"]  # the AudioContext's own
             assert device >= 1 and 8000 <= rate <= 192000
-            said = page.evaluate("window.decface.say('Bob may map a mop.', {voice: 'paul'})")
+            said = page.evaluate(f"window.decface.say('{TEXT}', {{voice: 'paul'}})")
             utt, seconds = said["utterance"], said["frames"] / rate
             time.sleep(seconds + 1.0)
             log = page.evaluate("window.decface.frameLog()")
@@ -59,13 +71,12 @@ def test_the_page_is_the_sound_device_and_its_mouth_follows_what_it_plays(tmp_pa
         assert max(apertures) > 8.0 and min(apertures) < 2.0  # open on vowels, shut on B/M/P
         # the device time the page reads runs on: it played the whole utterance and more
         assert end["heard"] - state["heard"] > said["frames"]
-        # the sound came out of the browser: the sink's monitor heard about the utterance's
-        # length of speech (the rest is silence)
-        pcm = np.frombuffer(b"".join(c for _, c in chunks), dtype="<i2").astype(np.float64)
-        blocks = pcm[: len(pcm) // 160 * 160].reshape(-1, 160)
-        loud = np.sqrt((blocks**2).mean(axis=1)) > 300
-        heard_s = loud.sum() * 160 / SINK_RATE
-        assert 0.5 * seconds < heard_s < 1.5 * seconds, (heard_s, seconds)
+        # the sound came out of the browser: the sink's monitor heard about as much speech as
+        # the same text synthesized here holds (its pauses and edges are silence)
+        pcm = np.frombuffer(b"".join(c for _, c in chunks), dtype="<i2")
+        heard_s = loud_seconds(pcm, SINK_RATE)
+        speech_s = loud_seconds(api.synthesize(TEXT, voice="paul", sample_rate=rate).samples, rate)
+        assert 0.7 * speech_s < heard_s < 1.3 * speech_s, (heard_s, speech_s, seconds)
         assert not errors
         # closing the page frees its device (and its speech) on the audio server
         audio = system.ports[0]
