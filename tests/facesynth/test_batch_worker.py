@@ -34,7 +34,10 @@ def test_the_local_clusters_settings_are_settings_dask_has():
 
     from facesynth.batch.run import LOCAL_CLUSTER_CONFIG
 
+    # dask's own defaults, not the process's config (a batch run earlier in this process set
+    # these for itself: the nanny reads them at every start of a worker)
+    defaults = dask.config.merge(*dask.config.defaults)
     for key, value in LOCAL_CLUSTER_CONFIG.items():
-        default = dask.config.get(key)
+        default = dask.config.get(key, config=defaults)
         assert type(default) is type(value), (key, default, value)
         assert default != value, f"{key} is dask's default already"
