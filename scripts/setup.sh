@@ -25,9 +25,10 @@ if [ "${1:-}" = "--test" ]; then
   # the tracked files for the repository test; chromium is the browser the web page's tests
   # drive (through Playwright, which downloads no browser of its own); iproute2 makes the
   # network namespace a "remote" page is played from; nodejs runs the web page's own modules
-  # against the Python that feeds them.
+  # against the Python that feeds them; libatomic1 is what Playwright's own node driver links
+  # (a minimal Debian lacks it: the driver then fails to start).
   pkgs="$pkgs pulseaudio pulseaudio-utils libasound2-plugins xvfb xauth xdotool espeak-ng flite git"
-  pkgs="$pkgs chromium iproute2 nodejs"
+  pkgs="$pkgs chromium iproute2 nodejs libatomic1"
 fi
 PY=${PYTHON:-python3}
 apt_updated=""
