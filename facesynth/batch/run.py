@@ -300,15 +300,27 @@ def _run_jobs(
 def _ctrl_c_deferred() -> Iterator[None]:
     """SIGINT and SIGTERM held back while a line's files are renamed into place and its row
     is recorded: a Ctrl-C then lands after both, never between them (a file under its final
-    name whose row says "not run").  Only on the main thread, where Python handles signals."""
+    name whose row says "not run").  Only on the main thread, where Python handles signals.
+
+    The signals are caught, not masked: a signal sent to the whole process (a terminal's
+    Ctrl-C goes to the process group) is delivered to whichever thread does not mask it —
+    the cluster client's event-loop thread — and Python would still raise it here."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    held: list[int] = []
+
+    def hold(signum: int, _frame: object) -> None:
+        held.append(signum)
+
+    previous = {s: signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        for signum in dict.fromkeys(held):
+            signal.raise_signal(signum)  # to its own handler now, after the row is recorded
 
 
 def _written(folder: Path, job: Job, outcome: Any) -> Row:
