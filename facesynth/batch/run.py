@@ -319,8 +319,8 @@ def _ctrl_c_deferred() -> Iterator[None]:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, signal.SIG_DFL if handler is None else handler)
-        for signum in dict.fromkeys(held):
-            signal.raise_signal(signum)  # to its own handler now, after the row is recorded
+        for caught in dict.fromkeys(held):
+            signal.raise_signal(caught)  # to its own handler now, after the row is recorded
 
 
 def _written(folder: Path, job: Job, outcome: Any) -> Row:
