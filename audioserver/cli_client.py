@@ -80,7 +80,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the device has played it (the server drops a departed "
         "client's queued audio).",
     )
-    p.add_argument("file", metavar="FILE.wav", help="PCM WAV file (8/16/24/32-bit)")
+    p.add_argument(
+        "file", metavar="FILE.wav", help="WAV file: 8-32-bit PCM or float, any rate and channels"
+    )
     _server_arg(p)
     p.add_argument(
         "--at",
