@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -32,6 +30,7 @@ if str(ROOT) not in sys.path:
 import numpy as np  # noqa: E402
 import trio  # noqa: E402
 
+from bench.rig.processes import start_server, stop_processes  # noqa: E402
 from bench.rig.pulse import PulseError, missing_packages, pulse_daemon  # noqa: E402
 
 RATE = 8000
@@ -77,48 +76,22 @@ async def measure(port: int, tones: int) -> tuple[list[float], dict]:
 
 
 def run_once(tones: int, load: int) -> tuple[list[float], dict]:
-    env_py = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    hogs = [
-        subprocess.Popen([sys.executable, "-c", "while True: pass"], env=env_py)
-        for _ in range(load)
-    ]
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(load)]
     try:
         with tempfile.TemporaryDirectory(prefix="placement-") as tmp:
             with pulse_daemon(Path(tmp)) as daemon:
-                log_path = Path(tmp) / "server.log"
-                log = log_path.open("w")
-                server = subprocess.Popen(
-                    [
-                        sys.executable,
-                        "-m",
-                        "decface",
-                        "server",
-                        "--device",
-                        "sounddevice",
-                        "--output",
-                        "pulse",
-                        "--listen",
-                        "127.0.0.1:0",
-                    ],
-                    cwd=ROOT,
-                    env={**daemon.env, "PYTHONPATH": env_py["PYTHONPATH"]},
-                    stdout=subprocess.PIPE,
-                    stderr=log,
-                    text=True,
-                )
                 try:
-                    assert server.stdout is not None
-                    match = re.search(r"listening on 127\.0\.0\.1:(\d+)", server.stdout.readline())
-                    if match is None:
-                        raise SystemExit(f"server did not start: {log_path.read_text()[-2000:]}")
-                    return trio.run(measure, int(match.group(1)), tones)
+                    server, address = start_server(
+                        Path(tmp),
+                        ("--device", "sounddevice", "--output", "pulse"),
+                        env=daemon.env,
+                    )
+                except RuntimeError as exc:
+                    raise SystemExit(f"server did not start: {exc}") from None
+                try:
+                    return trio.run(measure, int(address.rsplit(":", 1)[1]), tones)
                 finally:
-                    server.send_signal(signal.SIGTERM)
-                    try:
-                        server.wait(10)
-                    except subprocess.TimeoutExpired:
-                        server.kill()
-                    log.close()
+                    stop_processes([server])
     finally:
         for hog in hogs:
             hog.kill()

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import re
 import struct
 import subprocess
-import sys
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
@@ -16,7 +14,7 @@ import pytest
 import trio
 
 from audioserver.server import AudioServer, ServerConfig, serve
-from bench.rig.processes import ROOT
+from bench.rig.processes import start_server
 from protocol.audio_ops import AUDIO_PROTOCOL, AUDIO_PROTOCOL_VERSION
 from protocol.auth import token_proof
 from protocol.connection import Connection, Role
@@ -100,37 +98,20 @@ class RawClient:
 
 
 def start_soundcard_server(
-    env: dict[str, str], log: Path, *extra: str
+    env: dict[str, str], tmp: Path, *extra: str
 ) -> tuple[subprocess.Popen, int, str]:
-    """``audioserver --device sounddevice --output pulse`` as a child process on a free port,
-    its stderr in ``log``; returns the process, its port and its banner line."""
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "audioserver",
-            "--device",
-            "sounddevice",
-            "--output",
-            "pulse",
-            "--listen",
-            "127.0.0.1:0",
-            *extra,
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=log.open("w"),
-        text=True,
-    )
-    assert proc.stdout is not None
-    line = proc.stdout.readline()  # the banner; nothing else is written to stdout
-    match = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
-    if not match:
-        proc.kill()
-        proc.wait()
-        pytest.fail(f"server did not start: {line!r} {log.read_text()[-2000:]}")
-    return proc, int(match.group(1)), line
+    """``decface server --device sounddevice --output pulse`` on a free port, started by the
+    rig (:func:`bench.rig.processes.start_server`, its log ``tmp/server.log``) in ``env`` (a
+    private PulseAudio's); returns the process, its port and its banner line."""
+    try:
+        proc, address = start_server(
+            tmp, ("--device", "sounddevice", "--output", "pulse", *extra), env=env
+        )
+    except RuntimeError as exc:
+        pytest.fail(f"server did not start: {exc}")
+    log = (tmp / "server.log").read_text()
+    banner = next(line for line in log.splitlines() if "listening on" in line)
+    return proc, int(address.rsplit(":", 1)[1]), banner
 
 
 def col(values: Any) -> np.ndarray:

@@ -77,7 +77,7 @@ def monotonic(times: list[int]) -> bool:
 
 def test_a_stalled_sound_server_is_a_reported_backward_step_never_a_clock_going_back(tmp_path):
     with pulse_daemon(tmp_path / "pa") as pulse:
-        proc, port = start_soundcard_server(pulse.env, tmp_path / "server.log")[:2]
+        proc, port = start_soundcard_server(pulse.env, tmp_path)[:2]
         try:
 
             async def main() -> Watch:
@@ -122,7 +122,7 @@ def test_a_stalled_sound_server_is_a_reported_backward_step_never_a_clock_going_
 def test_a_dead_sound_server_loses_the_device_and_it_is_reopened_when_it_is_back(tmp_path):
     pa_dir = tmp_path / "pa"
     with pulse_daemon(pa_dir) as pulse:
-        proc, port = start_soundcard_server(pulse.env, tmp_path / "server.log")[:2]
+        proc, port = start_soundcard_server(pulse.env, tmp_path)[:2]
         try:
 
             async def main() -> tuple[Watch, int, int]:

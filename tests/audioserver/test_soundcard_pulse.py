@@ -44,7 +44,7 @@ def pulse(tmp_path):
 
 
 def test_sounddevice_clock_keeps_real_time_and_plays(pulse, tmp_path):
-    proc, port, banner = start_soundcard_server(pulse, tmp_path / "server.log")
+    proc, port, banner = start_soundcard_server(pulse, tmp_path)
     try:
         result = trio.run(measure, port)
     finally:
@@ -107,7 +107,7 @@ async def measure(port):
 
 
 def test_output_only_sound_card_says_it_has_no_input(pulse, tmp_path):
-    proc, port, _ = start_soundcard_server(pulse, tmp_path / "server.log", "--no-input")
+    proc, port, _ = start_soundcard_server(pulse, tmp_path, "--no-input")
     try:
         trio.run(no_input, port)
     finally:

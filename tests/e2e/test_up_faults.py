@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.rig.processes import ROOT, up_command
+from bench.rig.processes import ROOT, start_server, up_command
 from bench.rig.processes import accepts as _accepts
 from bench.rig.processes import children as _children
 from bench.rig.processes import decface_alive as _alive
@@ -247,36 +247,15 @@ def test_a_port_held_by_something_else_starts_nothing(up, which):
         assert not _mentioning(u.audio, u.tts), u.text
 
 
-def _server(port: int, tmp_path: Path, device: str = "loopback") -> subprocess.Popen:
-    log = tmp_path / f"server-{port}.log"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "decface",
-            "server",
-            "--device",
-            device,
-            "--listen",
-            f"127.0.0.1:{port}",
-        ],
-        cwd=ROOT,
-        env=_env(),
-        stdin=subprocess.DEVNULL,
-        stdout=log.open("w"),
-        stderr=subprocess.STDOUT,
-    )
-    deadline = time.monotonic() + START_S
-    while "listening on" not in log.read_text():
-        assert proc.poll() is None, log.read_text()
-        assert time.monotonic() < deadline, log.read_text()
-        time.sleep(0.05)
-    return proc
+def _server(tmp_path: Path, device: str = "loopback") -> tuple[subprocess.Popen, int]:
+    """``decface server`` on a free port (the rig's :func:`start_server`); (process, port)."""
+    proc, address = start_server(tmp_path, ("--device", device), timeout=START_S)
+    return proc, int(address.rsplit(":", 1)[1])
 
 
 def test_a_running_decface_server_is_reused(up, tmp_path):
-    audio, tts = _free_ports(2)
-    server = _server(audio, tmp_path)
+    server, audio = _server(tmp_path)
+    (tts,) = _free_ports(1)
     try:
         u = up(audio=audio, tts=tts).started()
         assert f"reusing the audio server already running at 127.0.0.1:{audio}" in u.text
@@ -298,8 +277,8 @@ def test_a_running_decface_server_is_reused(up, tmp_path):
 
 def test_a_daemon_of_the_other_protocol_is_refused(up, tmp_path):
     """A DECface audio server on the ttsd port is not a ttsd: one line, nothing started."""
-    audio, tts = _free_ports(2)
-    server = _server(tts, tmp_path, device="null")
+    server, tts = _server(tmp_path, device="null")
+    (audio,) = _free_ports(1)
     try:
         u = up(audio=audio, tts=tts)
         assert u.finish(timeout=60) == 1, u.text
