@@ -3,7 +3,7 @@
 :mod:`pcm.wav` reads any WAV file (8/16/24/32-bit PCM or 32/64-bit float, any rate, any channel
 count) as float frames and writes them back; :mod:`pcm.convert` mixes channels down, resamples
 (polyphase, exact ratio) and quantizes to int16; :mod:`pcm.encoded` writes the other formats a
-file name may ask for (FLAC, Ogg Vorbis, Opus, MP3, AAC) through PyAV.
+file name may ask for (FLAC, Opus in Ogg, MP3, AAC) through PyAV.
 
 Below the audio server, ttsd and the face in the layering: it imports none of the project.
 """

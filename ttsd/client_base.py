@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from pcm.convert import mix_down, to_int16
 from protocol.errors import ErrorCode, ProtocolError
 from protocol.phones import Phone, PhoneError, parse_phones
 from protocol.schema import validate_result
@@ -349,15 +350,14 @@ def recording_payload(path: str | os.PathLike[str]) -> tuple[bytes, int, int]:
             f"{MAX_AUDIO_SECONDS:g} s of a recording at a time (split it)"
         )
     if x.shape[0] * x.shape[1] * 2 > MAX_AUDIO_BYTES:
-        x = x.mean(axis=1, keepdims=True)
+        x = mix_down(x)[:, None]
     if x.shape[0] * 2 > MAX_AUDIO_BYTES:
         raise AlignError(
             f"{path}: {seconds:.1f} s at {rate} Hz is {x.shape[0] * 2} bytes as "
             f"lin16 mono; one request carries at most {MAX_AUDIO_BYTES} (resample "
             "it first, e.g. ffmpeg -i IN.wav -ac 1 -ar 16000 OUT.wav)"
         )
-    pcm = np.clip(np.rint(x * 32768.0), -32768, 32767).astype("<i2")
-    return pcm.tobytes(), rate, int(x.shape[1])
+    return to_int16(x).tobytes(), rate, int(x.shape[1])
 
 
 __all__ = [
