@@ -17,6 +17,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from pcm.convert import to_int16
 from protocol.errors import ErrorCode, ProtocolError
 
 
@@ -133,9 +134,9 @@ def alaw_decode(codes: np.ndarray) -> np.ndarray:
 
 
 def float_to_int16(samples: np.ndarray) -> np.ndarray:
-    """Full-scale float (1.0 = 32768) to int16, rounded to nearest and clipped."""
-    scaled = np.rint(np.asarray(samples, dtype=np.float64) * 32768.0)
-    return np.clip(scaled, -32768, 32767).astype(np.int16)
+    """Full-scale float (1.0 = 32768) to int16, rounded to nearest and clipped
+    (:func:`pcm.convert.to_int16`)."""
+    return to_int16(samples)
 
 
 def int16_to_float(pcm16: np.ndarray) -> np.ndarray:

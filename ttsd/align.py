@@ -297,7 +297,7 @@ def model_audio(samples: np.ndarray, sample_rate: int) -> np.ndarray:
     x = np.concatenate([pad, x, pad])
     rng = np.random.default_rng(len(x))
     x = x + rng.integers(0, 2, len(x)) - rng.integers(0, 2, len(x))
-    return np.clip(np.rint(x), -32768, 32767).astype(np.int16)
+    return to_int16(x, scale=1.0)
 
 
 # --- the transcript ------------------------------------------------------------------------
