@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pcm import AudioFileError, mix_down, read_wav, resample, to_int16, write_wav
 from pcm.encoded import check_suffix, write_audio
+from protocol.tts_ops import SAMPLE_RATES
 
 RATE = 11025
 
@@ -122,6 +125,28 @@ def test_write_audio_in_each_format_decodes_to_the_same_length(tmp_path, suffix)
     assert (
         np.max(np.abs(decoded.astype(float) / (32768.0 if decoded.dtype.kind == "i" else 1))) > 0.3
     )
+
+
+#: The rates speech is written at as AAC (``decface synth -o OUT.m4a``): the Klatt voices' and a
+#: Piper model's 22.05 kHz; AAC encodes each at its own rate.  (The clip's 48 kHz track is
+#: tests/facesynth/test_clip_writers.py's.)
+AAC_RATES = (*SAMPLE_RATES, 22050)
+
+
+@settings(max_examples=40, deadline=None)
+@given(rate=st.sampled_from(AAC_RATES), n=st.integers(1, 40 * 1024))
+def test_aac_takes_speech_of_any_length_at_every_rate(tmp_path_factory, rate, n):
+    """Any number of samples, some forty AAC frames' worth, at each rate speech is written at,
+    makes an .m4a (every frame time-stamped: the muxer refuses none) that decodes to that many
+    samples, give or take the last AAC frame of 1024."""
+    import av
+
+    path = tmp_path_factory.mktemp("m4a") / "speech.m4a"
+    write_audio(path, np.zeros(n, np.int16), rate)
+    with av.open(str(path)) as f:
+        assert f.streams.audio[0].rate == rate
+        decoded = sum(frame.samples for frame in f.decode(audio=0))
+    assert n - 1024 < decoded <= n + 1024
 
 
 def test_an_unknown_suffix_is_refused():
