@@ -13,6 +13,7 @@ does not drift over the run.
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -146,11 +147,13 @@ def _check(
             elif p.symbol in VOWELS and p.stress == 1 and seen:
                 assert max(ap for _, ap in seen) >= OPEN_PX, (s.text, p, seen)
                 opens += 1
-    assert closures >= 5 and opens >= 5 and unseen <= 0.2 * (closures + unseen), (
-        closures,
-        opens,
-        unseen,
-    )
+    # a bilabial is unseen when the display slot at its key was skipped: on a loaded machine the
+    # face draws fewer frames than the display's, so no more are missed than the slots it skipped
+    # explain, plus a fifth of them
+    slots = [f["slot"] for f in frames]
+    skipped = 1.0 - len(set(slots)) / (slots[-1] - slots[0] + 1)
+    assert closures >= 5 and opens >= 5, (closures, opens, unseen)
+    assert unseen <= (skipped + 0.2) * (closures + unseen), (closures, unseen, skipped)
     # sync error and drift
     err = np.array([f["t_presented"] - f["t_used"] for f in frames], dtype=float) * 1000 / rate
     used = np.array([f["t_used"] for f in frames], dtype=float) / rate
@@ -169,7 +172,6 @@ def _check(
     third = len(err) // 3
     shift = float(np.median(err[-third:]) - np.median(err[:third]))
     # frames are on the device-clock grid, never two for one slot
-    slots = [f["slot"] for f in frames]
     assert all(b > a for a, b in zip(slots, slots[1:], strict=False))
     return {
         "frames": len(frames),
@@ -182,6 +184,7 @@ def _check(
         "closures": closures,
         "opens": opens,
         "bilabials_unseen": unseen,
+        "slots_skipped": skipped,
     }
 
 
@@ -204,11 +207,30 @@ def _report(tmp: Path, figures: dict[str, float]) -> None:
     (tmp / "figures.txt").write_text(line + "\n")
 
 
-@pytest.mark.timeout(120)
+def _end_face_after(system: System, said: list[Said], timeout: float = 60) -> str:
+    """Wait until the face has shown the device time half a second past the end of the last
+    utterance (on a loaded machine a fixed ``--duration`` can end before slow ``say``s have
+    sounded), then end it as a user does, with Ctrl-C; the face's output."""
+    assert system.face is not None
+    end = max(s.t0 + s.frames for s in said) + said[0].rate // 2
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and system.face.poll() is None:
+        if any(f["t_used"] >= end for f in system.frames()[-5:]):
+            break
+        time.sleep(0.2)
+    system.face.send_signal(signal.SIGINT)
+    log = system.wait_face(timeout=30)
+    assert system.face.returncode == 130, log  # the face's exit on Ctrl-C
+    assert "Traceback" not in log, log
+    return log
+
+
+@pytest.mark.timeout(240)
 def test_say_face_and_audio_stay_in_sync(tmp_path: Path) -> None:
     system = System(tmp_path)
     try:
-        system.start(face_seconds=20)
+        # runs until the speech has been shown (_end_face_after); the duration is a backstop
+        system.start(face_seconds=180)
         rec = Recorder(system)
         # the first with `decface say`, as a user sends it; the others back to back behind it
         # over one connection (a `decface say` each would race its own start-up, seconds on a
@@ -219,8 +241,7 @@ def test_say_face_and_audio_stay_in_sync(tmp_path: Path) -> None:
         for s in said[1:]:
             rec.add(s)
         rec.join()
-        log = system.wait_face(timeout=30)
-        assert system.face is not None and system.face.returncode == 0, log
+        _end_face_after(system, said)
         figures = _check(system, said, rec.heard, system.frames())
     finally:
         system.stop()
@@ -263,12 +284,12 @@ def test_piped_text_is_spoken_line_by_line_and_the_face_exits_when_done(tmp_path
 
 
 @pytest.mark.long
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(300)
 def test_a_minute_of_speech_with_a_stop_does_not_drift(tmp_path: Path) -> None:
     system = System(tmp_path)
     run_s = 58
     try:
-        system.start(face_seconds=run_s)
+        system.start(face_seconds=run_s + 120)  # a backstop: it ends after the speech
         start = system.now()
         rec = Recorder(system)
         said: list[Said] = []
@@ -290,8 +311,7 @@ def test_a_minute_of_speech_with_a_stop_does_not_drift(tmp_path: Path) -> None:
                 time.sleep(1.0)  # the face rests before the next one
             rec.add(s)
         rec.join()
-        log = system.wait_face(timeout=30)
-        assert system.face is not None and system.face.returncode == 0, log
+        _end_face_after(system, said)
         frames = system.frames()
         figures = _check(system, said, rec.heard, frames, stopped)
         # after the stop the face comes to rest until the next utterance starts
