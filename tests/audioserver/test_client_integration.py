@@ -121,26 +121,38 @@ def _tone_wav(path: Path, kind: str) -> None:
 WAV_KINDS = ("mono8", "mono16", "stereo16", "stereo24", "float32")
 
 
-def test_play_sounds_any_wav_at_the_device_rate(tmp_path: Path) -> None:
-    """A 44.1 kHz tone of every common kind, played by ``decface play`` in a process of its own
-    (as a user runs it: the resampler's first import included) at its default start on an
-    8 kHz device, is heard whole: nothing dropped, the tone at its pitch and level."""
+def test_play_sounds_any_wav_at_the_device_rate(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """A 44.1 kHz tone of every common kind, played by ``decface play`` at its default start on
+    an 8 kHz device, is heard whole: nothing dropped, the tone at its pitch and level.  The first
+    in a process of its own, as a user runs it (the resampler's first import included, which is
+    what the default start has to allow for); the other kinds, which differ only in how the
+    file is read, through the same command in this process (a fresh process each cost 3 s)."""
+    import scipy.signal  # noqa: F401  (this process's first import: not while the clock runs)
+
     for kind in WAV_KINDS:
         _tone_wav(tmp_path / f"{kind}.wav", kind)
+
+    async def play(kind: str, where: str, fresh: bool) -> str:
+        argv = ["play", str(tmp_path / f"{kind}.wav"), "--server", where]
+        if not fresh:
+            assert await in_thread(decface_main, argv) == 0
+            return capsys.readouterr().out
+        done = await trio.run_process(
+            [sys.executable, "-m", "decface.cli", *argv],
+            capture_stdout=True,
+            capture_stderr=True,
+            check=False,
+        )
+        assert done.returncode == 0, done.stderr.decode()
+        return done.stdout.decode()
 
     async def test(server: Any) -> None:
         where = f"127.0.0.1:{server.port}"
         async with AudioClient.connect("127.0.0.1", server.port) as audio:
-            for kind in WAV_KINDS:  # a fresh process each: about 3 s, more on a loaded machine
-                done = await trio.run_process(
-                    [sys.executable, "-m", "decface.cli", "play", str(tmp_path / f"{kind}.wav")]
-                    + ["--server", where],
-                    capture_stdout=True,
-                    capture_stderr=True,
-                    check=False,
-                )
-                out = done.stdout.decode()
-                assert done.returncode == 0, done.stderr.decode()
+            for i, kind in enumerate(WAV_KINDS):
+                out = await play(kind, where, fresh=i == 0)
                 assert "dropped" not in out and "8000 frames" in out, (kind, out)
                 start = int(out.split()[1])
                 rec = await audio.record(start, 8000, source="monitor")

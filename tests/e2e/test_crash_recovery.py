@@ -80,7 +80,9 @@ def test_face_and_ttsd_survive_and_follow_restarts(tmp_path):
             "ttsd2.log",
             r"ttsd listening on",
         )
-        second = system.say("Mama may buy a map.")
+        # through ttsd's client API in this process (what `decface say` does): the time taken
+        # is ttsd's answer, not a Python start-up on a loaded machine
+        second = system.say_back_to_back(["Mama may buy a map."])[0]
         said_after = time.monotonic() - listening
         deadline = time.monotonic() + 10
         while not _frames_of(system, second.t0) and time.monotonic() < deadline:
@@ -99,7 +101,7 @@ def test_face_and_ttsd_survive_and_follow_restarts(tmp_path):
             "server2.log",
             r"listening on",
         )
-        third = system.say("Bob put the pepper back.")
+        third = system.say_back_to_back(["Bob put the pepper back."])[0]
         said_after = time.monotonic() - listening
         print(
             f"first say after the audio server restart answered {said_after:.2f} s after it "
