@@ -23,7 +23,9 @@ SHUT_APERTURE = 1.0
 DARK_LUMA = 70
 #: Waits, in the page, until a frame it draws shows the utterance with the lips' aperture on
 #: the wanted side of the bound, and holds the face there (no frame drawn after it): the
-#: screenshot then shows exactly that frame.  Resolves with that frame's log entry.
+#: screenshot then shows exactly that frame.  Resolves with that frame's log entry, or with null
+#: once a frame shows the utterance over (on a loaded machine a screenshot can take longer than
+#: the rest of the speech).
 HOLD_WHEN_JS = """([utt, above, bound]) => new Promise((resolve) => {
   const poll = () => {
     const log = window.decface.frameLog();
@@ -31,10 +33,26 @@ HOLD_WHEN_JS = """([utt, above, bound]) => new Promise((resolve) => {
     if (f && f.utterance === utt && (above ? f.aperture > bound : f.aperture < bound)) {
       window.decface.hold(true);
       resolve({ ...f, count: log.length });
-    } else requestAnimationFrame(poll);
+    } else if (f && f.utterance !== utt) resolve(null);
+    else requestAnimationFrame(poll);
   };
   requestAnimationFrame(poll);
 })"""
+#: Says TEXT and resolves with its utterance's number once a frame shows it, null if none does
+#: within a minute (the say's own answer comes once ttsd has queued the whole text: at this
+#: pace, near its end).
+SAY_JS = """([t, r, before]) => new Promise((resolve) => {
+  window.decface.say(t, {voice: 'paul', rate: r});
+  setTimeout(() => resolve(null), 60000);
+  const poll = () => {
+    const f = window.decface.frameLog().at(-1);
+    if (f && f.utterance !== null && !before.includes(f.utterance)) resolve(f.utterance);
+    else requestAnimationFrame(poll);
+  };
+  requestAnimationFrame(poll);
+})"""
+#: Utterances the four screenshots may take at most.
+MAX_UTTERANCES = 4
 
 
 @pytest.fixture(scope="module")
@@ -69,18 +87,15 @@ def test_a_screenshot_shows_the_mouth_open_on_a_vowel_and_shut_on_b_m_p(system, 
         page = browser.new_page()
         page.goto(system.url + "?audio=server")
         page.evaluate("window.decface.ready")
-        # the answer comes once ttsd has queued the whole text: at this pace, near its end;
-        # the utterance's number is the frame log's first new one
-        page.evaluate(
-            "([t, r]) => { window.decface.say(t, {voice: 'paul', rate: r}); }", [TEXT, WPM]
-        )
-        page.wait_for_function(
-            "window.decface.frameLog().some((f) => f.utterance !== null)", timeout=30000
-        )
-        utt = page.evaluate("window.decface.frameLog().find((f) => f.utterance !== null).utterance")
+        said = [page.evaluate(SAY_JS, [TEXT, WPM, []])]
+        assert said[0] is not None, "no frame showed the utterance"
         dark: dict[bool, list[int]] = {True: [], False: []}
         for above, bound in ((True, OPEN_APERTURE), (False, SHUT_APERTURE)) * 2:
-            shown = page.evaluate(HOLD_WHEN_JS, [utt, above, bound])
+            while (shown := page.evaluate(HOLD_WHEN_JS, [said[-1], above, bound])) is None:
+                # the utterance ended before such a frame was drawn: the next one, then
+                assert len(said) < MAX_UTTERANCES, f"no frame with aperture {above, bound}"
+                said.append(page.evaluate(SAY_JS, [TEXT, WPM, said]))
+                assert said[-1] is not None, "no frame showed the next utterance"
             png = page.locator("#face").screenshot()
             # nothing was drawn since: the screenshot is of the frame the log describes
             assert page.evaluate("window.decface.hold(false)") == shown["count"]
