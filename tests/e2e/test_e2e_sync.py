@@ -233,12 +233,15 @@ def test_say_face_and_audio_stay_in_sync(tmp_path: Path) -> None:
         system.start(face_seconds=180)
         rec = Recorder(system)
         # the first with `decface say`, as a user sends it; the others back to back behind it
-        # over one connection (a `decface say` each would race its own start-up, seconds on a
-        # loaded machine, against the speech before it)
+        # through ttsd's client in this process (a `decface say` each would race its own
+        # start-up, seconds on a loaded machine, against the speech before it), each recorded
+        # as soon as it is queued (the device keeps only 10 s of what it played, and the next
+        # synthesis can take that long on a loaded machine)
         said = [system.say(SENTENCES[0])]
         rec.add(said[0])
-        said += system.say_back_to_back(SENTENCES[1:])
-        for s in said[1:]:
+        for text in SENTENCES[1:]:
+            (s,) = system.say_back_to_back([text])
+            said.append(s)
             rec.add(s)
         rec.join()
         _end_face_after(system, said)
