@@ -301,8 +301,11 @@ def test_a_minute_of_speech_with_a_stop_does_not_drift(tmp_path: Path) -> None:
         while system.now() < start + (run_s - 6) * 8000:
             # the sixth is the longest (two sentences, about 4 s), stopped half a second in: a
             # `decface say --stop` that is slow to start on a loaded machine still finds it
-            # sounding
-            s = system.say(SENTENCES[-1] if k == 5 else SENTENCES[k % len(SENTENCES)])
+            # sounding.  Said through ttsd's client in this process (test_say_face_and_audio_
+            # stay_in_sync runs `decface say`): a process each fell behind the speech at load 30
+            (s,) = system.say_back_to_back(
+                [SENTENCES[-1] if k == 5 else SENTENCES[k % len(SENTENCES)]]
+            )
             k += 1
             said.append(s)
             if k == 6:  # stop one in the middle of a word
