@@ -40,6 +40,9 @@ log = logging.getLogger("face.web")
 BROWSER_RATE: int = 16000
 #: The lead changes on the audio server only when it moved by at least this (ms).
 LEAD_RESOLUTION_MS: float = 1.0
+#: The mix point stays this far (ms) short of a T0 it has not reached while the lead grows in
+#: the silence before it (ttsd puts T0 its own margin past the mix point, 50 ms by default).
+T0_ROOM_MS: float = 10.0
 #: An audio message: a marker (−1, so that no pose, whose first double is a device time, is
 #: taken for one), the device time of the first sample, then lin16 samples.
 SOUND_HEADER = struct.Struct("<2d")
@@ -148,6 +151,7 @@ class BrowserSound:
                 continue
             self.time = int(res["time"])
             before = self.lead.underruns
+            speaking, room_ms = self.speech_ahead()
             self.lead.observe(
                 trio.current_time(),
                 underrun_frames=rep["underrun"],
@@ -155,6 +159,8 @@ class BrowserSound:
                 output_ms=rep.get("latency_ms"),
                 low_ms=rep.get("low_ms"),
                 rtt_ms=rep.get("rtt_ms"),
+                speaking=speaking,
+                room_ms=room_ms,
             )
             if self.lead.underruns > before:
                 log.info(
@@ -167,6 +173,23 @@ class BrowserSound:
             if due:
                 self.send(b"".join(p.pack(self.rate) for p in due))
             self.timeline.prune(self.time, keep=self.rate)
+
+    def speech_ahead(self) -> tuple[bool, float | None]:
+        """Whether an utterance is pending or sounding on the device (its speech lead is in
+        force, :mod:`facesynth.web.lead`), and the room before the earliest T0 the mix point has
+        not reached (ms: the lead that keeps the mix point :data:`T0_ROOM_MS` short of it; a
+        play ttsd placed there may not have landed yet) or None."""
+        speaking = False
+        t0: int | None = None
+        for track in self.timeline.tracks():
+            if track.stopped or (track.complete and track.end <= self.time):
+                continue
+            speaking = True
+            if track.t0 > self.taken and (t0 is None or track.t0 < t0):
+                t0 = track.t0
+        if t0 is None:
+            return speaking, None
+        return speaking, 1000 * (t0 - self.time) / self.rate - T0_ROOM_MS
 
     async def _take(self) -> None:
         assert self.owner is not None

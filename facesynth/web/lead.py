@@ -24,6 +24,18 @@ report of the page):
 
 Every step up is at most :data:`MAX_STEP_MS` (a play ttsd placed just past the old lead must
 still land ahead of the mix point: ttsd's own T0 margin covers that much).
+
+Two leads, because what the lead costs and what it buys are at different moments.  It costs
+latency only when ttsd places an utterance (T0 goes past the lead in force then); it buys
+safety only while speech sounds (a dry spell in silence is heard by no one).  So the lead
+above is the **idle lead**, the one in force in silence and the one T0 is placed past; while
+an utterance is pending or sounding (``speaking``) the **speech lead** is in force: the idle
+lead, or more — the most of the lead the link used in the last :data:`SPEECH_WINDOW_S` (a
+span that holds several utterances' starts, when ttsd's synthesis, the gateway's poses and
+the page's decoding come together) + :data:`SPEECH_MARGIN_MS`.  It grows in the silence
+before T0, never past what that silence allows: the mix point stays ``room_ms`` short of a T0
+whose first play may not have landed yet (the caller says how much room there is), so the
+utterance starts at the idle lead's latency and sounds at the speech lead's safety.
 """
 
 from __future__ import annotations
@@ -55,14 +67,20 @@ SHRINK_TAU_S: float = 4.0
 MAX_STEP_MS: float = 40.0
 #: After an underrun the lead grows by this factor (and the underrun's own length).
 UNDERRUN_GROWTH: float = 1.2
+#: The span whose most used lead the speech lead covers (s), and the safety added to it (ms).
+SPEECH_WINDOW_S: float = 20.0
+SPEECH_MARGIN_MS: float = 20.0
 
 
 @dataclass
 class AdaptiveLead:
     """One page's lead (ms; see module doc).  Feed it :meth:`observe` at each report the gateway
-    passes on; :attr:`lead_ms` is the lead to take with."""
+    passes on; :attr:`lead_ms` is the lead to take with (the idle lead in silence, the speech
+    lead while speaking), :attr:`idle_ms` the one ttsd's T0 goes past in silence."""
 
     lead_ms: float = START_MS
+    #: the idle lead (ms; 0: not set yet, the opening lead_ms)
+    idle_ms: float = 0.0
     #: the page's output latency (ms), as it last said
     output_ms: float = 0.0
     underrun_frames: int = 0
@@ -70,11 +88,17 @@ class AdaptiveLead:
     _gaps: deque[tuple[float, float]] = field(default_factory=deque)
     _rtts: deque[tuple[float, float]] = field(default_factory=deque)
     _used: deque[tuple[float, float]] = field(default_factory=deque)
+    #: the used lead over SPEECH_WINDOW_S: (time, most used in the report)
+    _peaks: deque[tuple[float, float]] = field(default_factory=deque)
     _last_take: float | None = None
     _last_growth: float = float("-inf")
     _last_seen: float | None = None
     #: what an underrun or a nearly dry ring asked for (ms); it decays when calm
     _floor: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.idle_ms:
+            self.idle_ms = self.lead_ms
 
     @staticmethod
     def initial_ms(output_ms: float | None) -> float:
@@ -94,6 +118,13 @@ class AdaptiveLead:
         rtt = max((r for _, r in self._rtts), default=0.0)
         return self.output_ms + gap + rtt + MARGIN_MS
 
+    @property
+    def speech_ms(self) -> float:
+        """The lead while speaking (ms): the idle lead, or the most of the lead used in the last
+        :data:`SPEECH_WINDOW_S` and :data:`SPEECH_MARGIN_MS`, if more."""
+        peak = max((u for _, u in self._peaks), default=0.0)
+        return _clamp(max(self.idle_ms, peak + SPEECH_MARGIN_MS))
+
     def observe(
         self,
         now_s: float,
@@ -103,11 +134,16 @@ class AdaptiveLead:
         output_ms: float | None = None,
         low_ms: float | None = None,
         rtt_ms: float | None = None,
+        speaking: bool = False,
+        room_ms: float | None = None,
     ) -> float:
         """One report of the page at ``now_s`` (the gateway's monotonic seconds, the instant
         of the take it is followed by): its underrun counter (device frames at ``rate``), its
         output latency, the least it had buffered since its last report and the round trip
-        it measured (ms; None: not said).  Returns the new lead (ms)."""
+        it measured (ms; None: not said); whether an utterance is pending or sounding on the
+        device (``speaking``), and how long a lead keeps the mix point short of a T0 whose
+        first play may not have landed (``room_ms``; None: no such T0).  Returns the lead to
+        take with (ms)."""
         if output_ms is not None:
             self.output_ms = output_ms
         if self._last_take is not None:
@@ -115,9 +151,12 @@ class AdaptiveLead:
         self._last_take = now_s
         if rtt_ms is not None:
             self._keep(self._rtts, now_s, rtt_ms)
+        in_force = self.lead_ms
         if low_ms is not None:
-            self._keep(self._used, now_s, max(0.0, self.lead_ms - low_ms))
-        lead = self.lead_ms
+            used = max(0.0, in_force - low_ms)
+            self._keep(self._used, now_s, used)
+            self._keep(self._peaks, now_s, used, SPEECH_WINDOW_S)
+        idle = self.idle_ms
         dt = 0.0 if self._last_seen is None else now_s - self._last_seen
         self._last_seen = now_s
         calm = now_s - self._last_growth >= CALM_S
@@ -126,22 +165,36 @@ class AdaptiveLead:
         if underrun_frames > self.underrun_frames:
             dry_ms = 1000 * (underrun_frames - self.underrun_frames) / rate
             self.underruns += 1
-            self._floor = max(self._floor, lead * UNDERRUN_GROWTH + dry_ms)
+            self._floor = max(self._floor, in_force * UNDERRUN_GROWTH + dry_ms)
         elif low_ms is not None and low_ms < LOW_MS:
-            self._floor = max(self._floor, lead + (LOW_MS - low_ms) + MARGIN_MS)
+            self._floor = max(self._floor, in_force + (LOW_MS - low_ms) + MARGIN_MS)
         self.underrun_frames = max(self.underrun_frames, underrun_frames)
         target = _clamp(max(self.need_ms, self._floor))
-        if target > lead:
-            lead = min(target, lead + MAX_STEP_MS)
+        if target > idle:
+            idle = min(target, max(idle, in_force) + MAX_STEP_MS)
             self._last_growth = now_s
         elif calm:
-            lead = max(target, lead - _shrink(lead, target, dt))
-        self.lead_ms = _clamp(lead)
+            idle = max(target, idle - _shrink(idle, target, dt))
+        self.idle_ms = _clamp(idle)
+        want = self.speech_ms if speaking else self.idle_ms
+        if want > in_force:
+            grown = min(want, in_force + MAX_STEP_MS)
+            if room_ms is not None:  # the silence before a T0 not yet in the mix
+                grown = min(grown, max(in_force, room_ms))
+            self.lead_ms = _clamp(grown)
+        else:
+            self.lead_ms = _clamp(want)
         return self.lead_ms
 
-    def _keep(self, window: deque[tuple[float, float]], now_s: float, value: float) -> None:
+    def _keep(
+        self,
+        window: deque[tuple[float, float]],
+        now_s: float,
+        value: float,
+        span_s: float = WINDOW_S,
+    ) -> None:
         window.append((now_s, value))
-        while window and window[0][0] < now_s - WINDOW_S:
+        while window and window[0][0] < now_s - span_s:
             window.popleft()
 
 

@@ -12,6 +12,8 @@ from facesynth.web.lead import (
     MIN_MS,
     SHRINK_MS_PER_S,
     SHRINK_TAU_S,
+    SPEECH_MARGIN_MS,
+    SPEECH_WINDOW_S,
     START_MS,
     UNDERRUN_GROWTH,
     AdaptiveLead,
@@ -110,3 +112,72 @@ def test_it_stays_within_its_bounds() -> None:
     quiet = AdaptiveLead(60.0)
     _calm(quiet, 0.0, 30.0, gap_s=0.001, output_ms=0.0, rtt_ms=0.0)
     assert quiet.lead_ms == MIN_MS
+
+
+def _used(lead: AdaptiveLead, t: float, seconds: float, used_ms: float, **kw) -> float:
+    """Reports every 20 ms for ``seconds``, the link using ``used_ms`` of the lead in force."""
+    end = t + seconds
+    while t < end:
+        t += 0.02
+        lead.observe(
+            t,
+            underrun_frames=lead.underrun_frames,
+            rate=RATE,
+            output_ms=20.0,
+            low_ms=lead.lead_ms - used_ms,
+            **kw,
+        )
+    return t
+
+
+def test_speech_is_covered_by_the_burst_of_an_utterance_start_long_after_it_passed() -> None:
+    """A burst (the link used 150 ms once, at an utterance's start) leaves the idle lead — what
+    T0 goes past — within seconds, but the speech lead still covers it for SPEECH_WINDOW_S."""
+    lead = AdaptiveLead(200.0)
+    t = _used(lead, 0.0, 1.0, 50.0)
+    t = _used(lead, t, 0.1, 150.0, speaking=True)  # the burst, while speaking
+    t = _used(lead, t, 15.0, 50.0)  # silence after it
+    assert lead.lead_ms == pytest.approx(50.0 + MARGIN_MS, abs=1.0)  # idle: what is used now
+    assert lead.idle_ms == lead.lead_ms
+    assert lead.speech_ms == pytest.approx(150.0 + SPEECH_MARGIN_MS, abs=1.0)
+    # the next utterance: the speech lead is in force at once (in steps), no room limit
+    t = _used(lead, t, 0.2, 50.0, speaking=True)
+    assert lead.lead_ms == pytest.approx(150.0 + SPEECH_MARGIN_MS, abs=1.0)
+    assert lead.idle_ms == pytest.approx(50.0 + MARGIN_MS, abs=1.0)  # T0 still goes past this
+    # a burst is forgotten after the window
+    t = _used(lead, t, SPEECH_WINDOW_S + 1.0, 50.0)
+    assert lead.speech_ms == pytest.approx(50.0 + SPEECH_MARGIN_MS, abs=1.0)
+    # and in silence the lead in force is the idle lead again
+    assert lead.lead_ms == pytest.approx(lead.idle_ms)
+
+
+def test_the_speech_lead_grows_in_the_silence_before_t0_no_further_than_its_room() -> None:
+    lead = AdaptiveLead(250.0)
+    t = _used(lead, 0.0, 1.0, 50.0)
+    t = _used(lead, t, 0.1, 200.0)  # a burst: the speech lead wants 220
+    t = _used(lead, t, 15.0, 50.0)
+    idle = lead.lead_ms
+    # an utterance is placed 45 ms past the mix point: the lead grows by that less the margin
+    room = idle + 45.0 - 10.0
+    grown = lead.observe(
+        t + 0.02,
+        underrun_frames=0,
+        rate=RATE,
+        low_ms=lead.lead_ms - 50.0,
+        speaking=True,
+        room_ms=room,
+    )
+    assert grown == pytest.approx(room)
+    # the room shrinks as the device time nears T0: the lead holds, it does not shrink
+    held = lead.observe(
+        t + 0.04,
+        underrun_frames=0,
+        rate=RATE,
+        low_ms=lead.lead_ms - 50.0,
+        speaking=True,
+        room_ms=room - 20.0,
+    )
+    assert held == pytest.approx(room)
+    # the mix point is past T0 (no room given): on in steps to the speech lead
+    t = _used(lead, t + 0.04, 0.2, 50.0, speaking=True)
+    assert lead.lead_ms == pytest.approx(200.0 + SPEECH_MARGIN_MS, abs=1.0)
