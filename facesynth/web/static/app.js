@@ -225,6 +225,13 @@ function connect() {
   };
 }
 
+// The face's first drawing has been presented (its stall is over): browser mode starts the
+// sound after it, so that no dry spell opens the device's clock.
+let viewWarmed;
+// (A page that draws no frames, in a background tab, starts its sound after WARM_WAIT_MS.)
+const WARM_WAIT_MS = 500;
+const viewWarm = new Promise((resolve) => { viewWarmed = resolve; });
+
 // Browser mode: this page's AudioContext and its worklet's module, made at once (while the link
 // and the device open, not after them).
 let early = null;
@@ -249,6 +256,7 @@ async function openSound() {
       send(msg);
       maybeReady();
     };
+    await viewWarm;
     await s.start();
     mark("worklet");
     soundInfo = info;
@@ -313,7 +321,13 @@ if (MODE === "browser") early = makeSound();
 loadMesh().then((mesh) => {
   mark("mesh");
   view = new FaceView($("face"), mesh);
+  // the rest face drawn once, at once: the shaders' compiling and the textures' upload, the
+  // page's longest stall, come now and are presented with the next frame, before the sound
+  // starts (browser mode: the worklet waits for it, openSound), not in its first second
+  view.draw(Float32Array.from(mesh.rest.flat()));
   mark("view");
+  requestAnimationFrame(() => requestAnimationFrame(() => { mark("warm"); viewWarmed(); }));
+  setTimeout(viewWarmed, WARM_WAIT_MS);
   requestAnimationFrame(frame);
   maybeReady();
-}).catch((err) => status(`cannot load the face: ${err.message}`));
+}).catch((err) => { viewWarmed(); status(`cannot load the face: ${err.message}`); });
