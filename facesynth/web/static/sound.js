@@ -32,6 +32,8 @@ export class BrowserSound {
     this.awaiting = null; // performance.now() of a report whose samples have not come yet
     this.rttMs = null;
     this.loading = null;
+    this.outContextTime = 0;
+    this.outPerformanceTime = 0; // 0: no output timestamp read yet
   }
 
   // The AudioContext at the output's own rate (a context at another rate is resampled by the
@@ -40,7 +42,8 @@ export class BrowserSound {
   open(deviceRate) {
     this.ctx = new AudioContext({ latencyHint: "interactive" });
     this.rate = deviceRate || this.ctx.sampleRate;
-    this.step = this.rate / this.ctx.sampleRate; // device frames per context frame
+    this.sampleRate = this.ctx.sampleRate;
+    this.step = this.rate / this.sampleRate; // device frames per context frame
     // the worklet's module is fetched and compiled while the link and the device open
     this.loading = this.ctx.audioWorklet.addModule("/static/stream_player.js");
     return this.rate;
@@ -56,6 +59,7 @@ export class BrowserSound {
     this.early = [];
     this.node.port.onmessage = (ev) => {
       const m = ev.data;
+      this.readOutput();
       this.underrun = m.underrun;
       this.low = Math.min(this.low, m.low);
       const last = this.mappings[this.mappings.length - 1];
@@ -91,15 +95,24 @@ export class BrowserSound {
     else this.early.push({ start, samples });
   }
 
+  // The output's timestamp (which AudioContext time is at the output at which page time), read
+  // once per worklet message (every 20 ms), not per frame: the frame path only extrapolates
+  // from it at the context's rate (what getOutputTimestamp's own answer needs done anyway).
+  readOutput() {
+    if (!this.ctx) return;
+    const ts = this.ctx.getOutputTimestamp();
+    this.outContextTime = ts.contextTime;
+    this.outPerformanceTime = ts.performanceTime;
+  }
+
   // The AudioContext frame at the output at page time ms (performance.now() scale).
   contextFrameAt(ms) {
-    const ts = this.ctx.getOutputTimestamp();
-    const rate = this.ctx.sampleRate;
-    if (!ts.performanceTime) {
+    const rate = this.sampleRate;
+    if (!this.outPerformanceTime) {
       // no output timestamp yet: the context time less the latencies it states
       return (this.ctx.currentTime - (this.ctx.outputLatency || 0) - (this.ctx.baseLatency || 0)) * rate;
     }
-    return (ts.contextTime + (ms - ts.performanceTime) / 1000) * rate;
+    return (this.outContextTime + (ms - this.outPerformanceTime) / 1000) * rate;
   }
 
   // The device frame heard at page time ms (fractional), or null before any sound.

@@ -9,6 +9,7 @@
 // empty the output plays silence and the device frames wait (an underrun: the sound stalls, and
 // the audio server's clock for the device makes a discontinuity of it).
 const RING_FRAMES = 1 << 17;
+const RING_MASK = RING_FRAMES - 1; // a frame's place in the ring (frames are whole numbers)
 const REPORT_S = 0.02;
 
 class StreamPlayer extends AudioWorkletProcessor {
@@ -27,7 +28,7 @@ class StreamPlayer extends AudioWorkletProcessor {
       const { start, samples } = ev.data; // samples: Int16Array at device times start..
       if (!this.started) { this.pos = this.writeAt = start; this.started = true; }
       const from = Math.max(start, Math.floor(this.pos)); // what is already past is late: dropped
-      for (let t = from; t < start + samples.length; t++) this.ring[t % RING_FRAMES] = samples[t - start] / 32768;
+      for (let t = from; t < start + samples.length; t++) this.ring[t & RING_MASK] = samples[t - start] / 32768;
       this.writeAt = Math.max(this.writeAt, start + samples.length);
     };
   }
@@ -44,8 +45,8 @@ class StreamPlayer extends AudioWorkletProcessor {
       for (let i = 0; i < n; i++) {
         const k = Math.floor(pos);
         if (k + 1 >= this.writeAt) { this.underrun += step; continue; } // dry: silence, and wait
-        const a = ring[k % RING_FRAMES], f = pos - k;
-        out[i] = a + f * (ring[(k + 1) % RING_FRAMES] - a);
+        const a = ring[k & RING_MASK], f = pos - k;
+        out[i] = a + f * (ring[(k + 1) & RING_MASK] - a);
         pos += step;
       }
       this.pos = pos;
