@@ -95,11 +95,13 @@ function frame(ts) {
   if (lastDrawn === null) { lastDrawn = ts; mark("frame"); maybeReady(); }
 }
 
+let isReady = false;
 function maybeReady() {
   const clockReady = MODE === "browser" ? sound !== null && sound.running : clock.ready;
   if (hello && view && clockReady && lastDrawn !== null) {
     mark("ready");
     readyResolve(true);
+    isReady = true;
     showStatus();
   }
 }
@@ -254,7 +256,9 @@ async function openSound() {
       const msg = { op: "heard", heard, underrun };
       for (const [k, v] of Object.entries(measured)) if (v !== null && Number.isFinite(v)) msg[k] = Math.min(v, 10000);
       send(msg);
-      maybeReady();
+      // until ready only: the status line it writes names the output latency, which moves
+      // with nearly every report (a layout and a repaint of the line, 50 times a second)
+      if (!isReady) maybeReady();
     };
     await viewWarm;
     await s.start();
