@@ -209,6 +209,12 @@ def run_browser(
     plan = avb.plan_utterances(n_utterances)
     fig: dict[str, Any] = {}
     rate = BROWSER_RATE  # the sink's and the analysis' rate; the page's device runs at its own
+    # the texts' references (synthesized here, to judge what was played) before any page is
+    # open: synthesizing one is a burst of CPU that, on this 2-core machine, stalled the page
+    # being measured between its sentences (an underrun in the silence)
+    items = [(avb.WARMUP, plan[0][1], plan[0][2], True)] + [(t, v, w, False) for t, v, w in plan]
+    for text, voice, wpm, _ in items:
+        avb._reference(text, voice, wpm, rate)
     audio, tts, webp = free_ports(3)
     procs = []
     try:
@@ -259,17 +265,20 @@ def run_browser(
                 spoken: list[avb.Spoken] = []
                 sink_lat: list[int] = []
 
+                # (device frame heard, underrun frames so far) at each reading: where the
+                # underruns fell, in speech or in the silence between
+                dry: list[tuple[float, int]] = []
+                utterances: list[tuple[int, int]] = []  # (t0, frames), device frames
+
                 def reading() -> None:
                     st = page.evaluate("window.decface.soundState()")
                     if st and st["heard"] is not None:
+                        dry.append((float(st["heard"]), int(st["underrun"])))
                         mono = round(st["time_ms"] * 1e6 + offset_before)
                         at = round(st["heard"] * rate / dev_rate)  # in the analysis' frames
                         readings.append(avb.Reading(at, mono, 0))
 
                 t_start = time.monotonic()
-                items = [(avb.WARMUP, plan[0][1], plan[0][2], True)] + [
-                    (t, v, w, False) for t, v, w in plan
-                ]
                 for text, voice, wpm, warm in items:
                     reading()
                     send_ns = time.monotonic_ns()
@@ -283,6 +292,7 @@ def run_browser(
                     # t0 in the analysis' frames (the page's device runs at dev_rate)
                     moved = {"t0": round(said["t0"] * rate / dev_rate), "frames": len(ref.samples)}
                     spoken.append(avb.Spoken(text, voice, wpm, send_ns, moved, warm))
+                    utterances.append((int(said["t0"]), int(said["frames"])))
                     until = time.monotonic() + said["frames"] / dev_rate + avb.GAP_S + 0.3
                     while time.monotonic() < until:
                         reading()
@@ -295,6 +305,7 @@ def run_browser(
                 offset = (offset_before + page_clock(page)) / 2
                 fig["page_clock_drift_ms"] = (page_clock(page) - offset_before) / 1e6
                 fig["underrun_frames"] = state["underrun"]
+                fig["underrun_in_speech"] = underruns_in_speech(dry, utterances)
                 fig["output_latency_ms"] = state["outputLatencyMs"]
                 fig["display_delay_ms"] = page.evaluate("window.decface.displayDelayMs")
                 fig["lead_ms"] = device_lead_ms(audio, state["device"])
@@ -325,6 +336,17 @@ def run_browser(
             proc.kill()
             proc.wait(10)
     return fig
+
+
+def underruns_in_speech(dry: list[tuple[float, int]], utterances: list[tuple[int, int]]) -> int:
+    """Underrun frames that came, between two readings (device frame heard, underrun frames
+    so far), while an utterance sounded (its [T0, T0 + frames) in device frames met the
+    readings' span): a gap heard in the speech, not in the silence between."""
+    frames = 0
+    for (h0, u0), (h1, u1) in zip(dry, dry[1:], strict=False):
+        if u1 > u0 and any(h0 < t0 + n and h1 >= t0 for t0, n in utterances):
+            frames += u1 - u0
+    return frames
 
 
 def device_lead_ms(audio_port: int, device: int) -> float:
@@ -441,7 +463,8 @@ def report_browser(fig: dict[str, Any]) -> str:
             f"  page open -> ready (audio running): median {np.median(fig['ready_ms']):.0f} ms "
             f"(target <= {TARGETS['ready_ms']:g}; "
             f"{', '.join(f'{x:.0f}' for x in fig['ready_ms'])}); underrun frames "
-            f"{fig['underrun_frames']}; adaptive lead at the end {fig['lead_ms']:.0f} ms",
+            f"{fig['underrun_frames']} ({fig.get('underrun_in_speech', '-')} of them while "
+            f"speech sounded); adaptive lead at the end {fig['lead_ms']:.0f} ms",
             report_startup(fig),
             *frames_report("browser", fig),
         ]
