@@ -32,7 +32,9 @@ above is the **idle lead**, the one in force in silence and the one T0 is placed
 an utterance is pending or sounding (``speaking``) the **speech lead** is in force: the idle
 lead, or more — the most of the lead the link used in the last :data:`SPEECH_WINDOW_S` (a
 span that holds several utterances' starts, when ttsd's synthesis, the gateway's poses and
-the page's decoding come together) + :data:`SPEECH_MARGIN_MS`.  It grows in the silence
+the page's decoding come together) + :data:`SPEECH_MARGIN_MS`, and what the underruns and
+nearly dry rings asked for (one in silence raises only the speech lead: a dry spell there is
+heard by no one, and T0 need not wait for it).  It grows in the silence
 before T0, never past what that silence allows: the mix point stays ``room_ms`` short of a T0
 whose first play may not have landed yet (the caller says how much room there is), so the
 utterance starts at the idle lead's latency and sounds at the speech lead's safety.
@@ -95,6 +97,10 @@ class AdaptiveLead:
     _last_seen: float | None = None
     #: what an underrun or a nearly dry ring asked for (ms); it decays when calm
     _floor: float = 0.0
+    #: the same for the speech lead alone (one in silence raises only that), and when it last
+    #: rose
+    _speech_floor: float = 0.0
+    _last_speech_growth: float = float("-inf")
 
     def __post_init__(self) -> None:
         if not self.idle_ms:
@@ -122,8 +128,10 @@ class AdaptiveLead:
     def speech_ms(self) -> float:
         """The lead while speaking (ms): the idle lead, or the most of the lead used in the last
         :data:`SPEECH_WINDOW_S` and :data:`SPEECH_MARGIN_MS`, if more."""
-        peak = max((u for _, u in self._peaks), default=0.0)
-        return _clamp(max(self.idle_ms, peak + SPEECH_MARGIN_MS))
+        return _clamp(max(self.idle_ms, self._speech_need(), self._speech_floor))
+
+    def _speech_need(self) -> float:
+        return max((u for _, u in self._peaks), default=0.0) + SPEECH_MARGIN_MS
 
     def observe(
         self,
@@ -162,12 +170,25 @@ class AdaptiveLead:
         calm = now_s - self._last_growth >= CALM_S
         if calm:
             self._floor = max(0.0, self._floor - _shrink(self._floor, self.need_ms, dt))
+        if now_s - self._last_speech_growth >= CALM_S:
+            self._speech_floor = max(
+                0.0, self._speech_floor - _shrink(self._speech_floor, self._speech_need(), dt)
+            )
+        asked: float | None = None
         if underrun_frames > self.underrun_frames:
             dry_ms = 1000 * (underrun_frames - self.underrun_frames) / rate
             self.underruns += 1
-            self._floor = max(self._floor, in_force * UNDERRUN_GROWTH + dry_ms)
+            asked = in_force * UNDERRUN_GROWTH + dry_ms
         elif low_ms is not None and low_ms < LOW_MS:
-            self._floor = max(self._floor, in_force + (LOW_MS - low_ms) + MARGIN_MS)
+            asked = in_force + (LOW_MS - low_ms) + MARGIN_MS
+        if asked is not None:
+            # a dry spell in silence is heard by no one: it raises the speech lead, not the
+            # lead T0 goes past (the link's own need still raises that, through the window)
+            if speaking:
+                self._floor = max(self._floor, asked)
+            if asked > self._speech_floor:
+                self._speech_floor = asked
+                self._last_speech_growth = now_s
         self.underrun_frames = max(self.underrun_frames, underrun_frames)
         target = _clamp(max(self.need_ms, self._floor))
         if target > idle:

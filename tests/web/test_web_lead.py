@@ -85,20 +85,37 @@ def test_an_underrun_grows_it_by_a_fifth_and_the_dry_spell() -> None:
     before = lead.lead_ms
     dry = 1600  # 100 ms of silence at the output
     t += 0.02
-    lead.observe(t, underrun_frames=dry, rate=RATE)
+    lead.observe(t, underrun_frames=dry, rate=RATE, speaking=True)
     assert lead.underruns == 1
-    t = _calm(lead, t, 0.5)
+    t = _calm(lead, t, 0.5, speaking=True)
     assert lead.lead_ms == pytest.approx(before * UNDERRUN_GROWTH + 100.0)
     # the same counter again is no new underrun
-    lead.observe(t + 0.02, underrun_frames=dry, rate=RATE)
+    lead.observe(t + 0.02, underrun_frames=dry, rate=RATE, speaking=True)
     assert lead.underruns == 1 and lead.lead_ms == pytest.approx(before * UNDERRUN_GROWTH + 100.0)
+
+
+def test_an_underrun_in_silence_raises_the_speech_lead_not_the_one_t0_goes_past() -> None:
+    lead = AdaptiveLead(80.0)
+    t = _calm(lead, 0.0, 6.0, output_ms=20.0, rtt_ms=2.0)
+    before = lead.lead_ms
+    t += 0.02
+    lead.observe(t, underrun_frames=1600, rate=RATE)  # 100 ms dry, nobody speaking
+    t = _calm(lead, t, 0.5)
+    assert lead.idle_ms == pytest.approx(before) and lead.lead_ms == pytest.approx(before)
+    assert lead.speech_ms == pytest.approx(before * UNDERRUN_GROWTH + 100.0)
+    # the next utterance sounds with it
+    t = _calm(lead, t, 0.5, speaking=True)
+    assert lead.lead_ms == pytest.approx(before * UNDERRUN_GROWTH + 100.0)
+    # and it decays once calm, as the idle lead's floor does
+    _calm(lead, t, CALM_S + 3 * SHRINK_TAU_S)
+    assert lead.speech_ms < before + 0.1 * (before * (UNDERRUN_GROWTH - 1) + 100.0)
 
 
 def test_a_nearly_dry_ring_grows_it_before_it_runs_dry() -> None:
     lead = AdaptiveLead(60.0)
     t = _calm(lead, 0.0, 6.0, output_ms=5.0, rtt_ms=1.0)
     before = lead.lead_ms
-    lead.observe(t + 0.02, underrun_frames=0, rate=RATE, low_ms=1.0)
+    lead.observe(t + 0.02, underrun_frames=0, rate=RATE, low_ms=1.0, speaking=True)
     assert lead.lead_ms > before + MARGIN_MS
 
 
@@ -107,7 +124,7 @@ def test_it_stays_within_its_bounds() -> None:
     t = 0.0
     for _ in range(200):  # underrun after underrun
         t += 0.02
-        lead.observe(t, underrun_frames=lead.underrun_frames + 8000, rate=RATE)
+        lead.observe(t, underrun_frames=lead.underrun_frames + 8000, rate=RATE, speaking=True)
     assert lead.lead_ms == MAX_MS
     quiet = AdaptiveLead(60.0)
     _calm(quiet, 0.0, 30.0, gap_s=0.001, output_ms=0.0, rtt_ms=0.0)
