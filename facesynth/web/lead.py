@@ -90,7 +90,8 @@ class AdaptiveLead:
     _gaps: deque[tuple[float, float]] = field(default_factory=deque)
     _rtts: deque[tuple[float, float]] = field(default_factory=deque)
     _used: deque[tuple[float, float]] = field(default_factory=deque)
-    #: the used lead over SPEECH_WINDOW_S: (time, most used in the report)
+    #: the used lead over SPEECH_WINDOW_S, only the reports no later one exceeds (time,
+    #: used; the used falls along it, so its first is the most)
     _peaks: deque[tuple[float, float]] = field(default_factory=deque)
     _last_take: float | None = None
     _last_growth: float = float("-inf")
@@ -131,7 +132,7 @@ class AdaptiveLead:
         return _clamp(max(self.idle_ms, self._speech_need(), self._speech_floor))
 
     def _speech_need(self) -> float:
-        return max((u for _, u in self._peaks), default=0.0) + SPEECH_MARGIN_MS
+        return (self._peaks[0][1] if self._peaks else 0.0) + SPEECH_MARGIN_MS
 
     def observe(
         self,
@@ -163,7 +164,10 @@ class AdaptiveLead:
         if low_ms is not None:
             used = max(0.0, in_force - low_ms)
             self._keep(self._used, now_s, used)
-            self._keep(self._peaks, now_s, used, SPEECH_WINDOW_S)
+            peaks = self._peaks
+            while peaks and peaks[-1][1] <= used:
+                peaks.pop()  # never the most again while this one is in the window
+            self._keep(peaks, now_s, used, SPEECH_WINDOW_S)
         idle = self.idle_ms
         dt = 0.0 if self._last_seen is None else now_s - self._last_seen
         self._last_seen = now_s
