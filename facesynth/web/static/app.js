@@ -95,11 +95,13 @@ function frame(ts) {
   if (lastDrawn === null) { lastDrawn = ts; mark("frame"); maybeReady(); }
 }
 
+let isReady = false;
 function maybeReady() {
   const clockReady = MODE === "browser" ? sound !== null && sound.running : clock.ready;
   if (hello && view && clockReady && lastDrawn !== null) {
     mark("ready");
     readyResolve(true);
+    isReady = true;
     showStatus();
   }
 }
@@ -225,6 +227,13 @@ function connect() {
   };
 }
 
+// The face's first drawing has been presented (its stall is over): browser mode starts the
+// sound after it, so that no dry spell opens the device's clock.
+let viewWarmed;
+// (A page that draws no frames, in a background tab, starts its sound after WARM_WAIT_MS.)
+const WARM_WAIT_MS = 500;
+const viewWarm = new Promise((resolve) => { viewWarmed = resolve; });
+
 // Browser mode: this page's AudioContext and its worklet's module, made at once (while the link
 // and the device open, not after them).
 let early = null;
@@ -247,8 +256,11 @@ async function openSound() {
       const msg = { op: "heard", heard, underrun };
       for (const [k, v] of Object.entries(measured)) if (v !== null && Number.isFinite(v)) msg[k] = Math.min(v, 10000);
       send(msg);
-      maybeReady();
+      // until ready only: the status line it writes names the output latency, which moves
+      // with nearly every report (a layout and a repaint of the line, 50 times a second)
+      if (!isReady) maybeReady();
     };
+    await viewWarm;
     await s.start();
     mark("worklet");
     soundInfo = info;
@@ -313,7 +325,13 @@ if (MODE === "browser") early = makeSound();
 loadMesh().then((mesh) => {
   mark("mesh");
   view = new FaceView($("face"), mesh);
+  // the rest face drawn once, at once: the shaders' compiling and the textures' upload, the
+  // page's longest stall, come now and are presented with the next frame, before the sound
+  // starts (browser mode: the worklet waits for it, openSound), not in its first second
+  view.draw(Float32Array.from(mesh.rest.flat()));
   mark("view");
+  requestAnimationFrame(() => requestAnimationFrame(() => { mark("warm"); viewWarmed(); }));
+  setTimeout(viewWarmed, WARM_WAIT_MS);
   requestAnimationFrame(frame);
   maybeReady();
-}).catch((err) => status(`cannot load the face: ${err.message}`));
+}).catch((err) => { viewWarmed(); status(`cannot load the face: ${err.message}`); });
