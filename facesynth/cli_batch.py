@@ -154,9 +154,12 @@ def run(args: argparse.Namespace) -> int:
     )
     if summary.line_times:
         where = "with the scheduler in it" if args.scheduler is None else "the client alone"
+        n = len(summary.line_times)
         say(
             TimeSplit.of(summary.line_times).describe()
-            + f"; this process ({where}) {summary.driver_cpu_s / len(summary.line_times):.3f}"
+            + f"; this process ({where}) {summary.driver_cpu_s / n:.3f}, its main thread "
+            f"{summary.main_thread_cpu_s / n:.3f}; {summary.staged_lines} of {n} lines written "
+            "into the folder by their workers"
         )
     if summary.interrupted:
         say("interrupted: the lines written are kept; run the same command again to finish")

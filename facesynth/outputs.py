@@ -6,6 +6,10 @@ render that fails (or is interrupted) leaves no half-written clip, WAV or timeli
         writer = open_writer(outputs.path(clip), ...)    # .clip.mp4.tmp-ab12.mp4
         ...
         outputs.commit()                                  # renamed into place, all together
+
+The process that writes the files need not be the one that commits them: :meth:`Outputs.hand_over`
+gives the pending ``(temporary, final)`` pairs away (a batch worker writing into the output
+folder), and :meth:`Outputs.adopt` takes such pairs into another ``Outputs`` to commit or discard.
 """
 
 from __future__ import annotations
@@ -50,6 +54,17 @@ class Outputs:
         # the permissions a plain open() would give, not mkstemp's owner-only ones
         os.chmod(tmp, (0o777 if folder else 0o666) & ~_umask())
         return tmp
+
+    def hand_over(self) -> list[tuple[Path, Path]]:
+        """The pending ``(temporary, final)`` pairs, forgotten here: whoever takes them commits
+        or removes them (:meth:`adopt`); leaving the ``with`` block no longer removes them."""
+        pending, self._pending = self._pending, []
+        return pending
+
+    def adopt(self, tmp: Path, final: Path) -> None:
+        """Take a temporary output another :class:`Outputs` handed over, to be renamed over
+        ``final`` by :meth:`commit` (or removed by :meth:`discard`)."""
+        self._pending.append((Path(tmp), Path(final)))
 
     def commit(self) -> None:
         """Rename every temporary output over its final name (a folder's frames into an

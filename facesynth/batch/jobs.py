@@ -1,5 +1,6 @@
 """A manifest line made ready to travel: its options, the bytes of the files it names, and
-the hash of all of them.
+the hash of all of them.  :class:`OutputFolder` tells a worker where the driver writes, so
+that one which sees the same folder can write a line's files there itself.
 
 Workers may run on other machines that cannot see this one's files, so nothing a line names
 travels as a path: the recording goes with its task as bytes, and a face (a photo, or a face
@@ -134,6 +135,26 @@ def line_digest(line: Line, audio: Attachment | None, face: FaceFiles | None) ->
         "face": face.digest if face else None,
     }
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class OutputFolder:
+    """The batch's output folder as the driver names it, and a token file the driver keeps in
+    it while the batch runs (``token``: its name, ``secret``: its content).  A worker that
+    reads the same secret at that path sees the driver's folder — the same machine, or a
+    shared disk mounted at the same place — and writes a line's files there itself, under
+    temporary names the driver renames; one that does not sends them back as bytes."""
+
+    folder: str
+    token: str
+    secret: str
+
+    def visible(self) -> bool:
+        """Whether this process sees the driver's folder, its batch still running."""
+        try:
+            return (Path(self.folder) / self.token).read_text(encoding="ascii") == self.secret
+        except (OSError, UnicodeDecodeError):
+            return False
 
 
 class Gatherer:

@@ -1,18 +1,22 @@
-"""The batch driver: lines out to a dask.distributed cluster, files and results back.
+"""The batch driver: lines out to a dask.distributed cluster, their files committed here.
 
 By default it starts a ``LocalCluster`` on this machine — worker processes with one thread
 each, bound to 127.0.0.1 — and stops it at the end; with a scheduler address it runs on a
 cluster someone else started (``dask scheduler`` and ``dask worker``, or docker-compose.yml's)
 and leaves it running.  Each worker is readied once by :class:`BatchWorkerPlugin`; each face
 is sent to the cluster once (a task of its own, :func:`~facesynth.batch.worker.carry`); each
-line is a task that returns its files' bytes.
+line is a task that writes its files under temporary names in the output folder, where its
+worker sees that folder (the local cluster's always do), or returns their bytes.
 
-The driver alone writes the output folder: a line's files are written under temporary names
-and renamed together when all are whole (:class:`~facesynth.outputs.Outputs`), then its
-journal entry is flushed, then the next.  A worker that dies mid-line has that line run again
-on another worker by the scheduler (a line that kills ``ALLOWED_FAILURES`` + 1 workers fails
-its row); whichever run comes back first is the one written, once.  Ctrl-C cancels what has
-not finished, stops the cluster (if it is ours) and keeps every line already written.
+The driver alone commits a line: its files — staged by the worker, or written here from the
+bytes it sent — are renamed together over their final names when all are whole
+(:class:`~facesynth.outputs.Outputs`), then its journal entry is flushed, then the next; the
+temporary files of lines never committed (a worker killed mid-line, the batch interrupted)
+are removed when the batch ends, and by the next run in that folder.  A worker that dies
+mid-line has that line run again on another worker by the scheduler (a line that kills
+``ALLOWED_FAILURES`` + 1 workers fails its row); whichever run comes back first is the one
+written, once.  Ctrl-C cancels what has not finished, stops the cluster (if it is ours) and
+keeps every line already written.
 """
 
 from __future__ import annotations
@@ -20,7 +24,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import secrets
 import signal
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -28,9 +34,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from facesynth.batch.jobs import Gatherer, InputError, Job
+from facesynth.batch.jobs import Gatherer, InputError, Job, OutputFolder
 from facesynth.batch.linetime import LineTime
-from facesynth.batch.manifest import Line
+from facesynth.batch.manifest import OUTPUT_SUFFIX, Line
 from facesynth.batch.progress import Progress
 from facesynth.batch.results import Journal, Row, can_skip, write_results
 from facesynth.outputs import Outputs
@@ -80,8 +86,12 @@ class Summary:
     #: where each line's seconds went on its worker (the lines a worker ran, in no order)
     line_times: list[LineTime] = field(default_factory=list)
     #: CPU seconds this process used while the lines ran (the local cluster's scheduler and
-    #: nannies run in it too)
+    #: nannies run in it too, in the client's event-loop thread), and of them its main
+    #: thread's (waiting for results, committing each line's files, the journal, progress)
     driver_cpu_s: float = 0.0
+    main_thread_cpu_s: float = 0.0
+    #: lines whose worker wrote their files into the output folder itself
+    staged_lines: int = 0
 
     def count(self, status: str) -> int:
         """Rows with ``status``."""
@@ -192,6 +202,43 @@ def write_outcome(folder: Path, files: dict[str, bytes]) -> None:
         outputs.commit()
 
 
+def commit_staged(folder: Path, staged: dict[str, str], names: list[str]) -> None:
+    """Rename the files a worker wrote into ``folder`` under temporary names (final name →
+    temporary name) over their final names, all or none; ``names`` are the files the line
+    writes.  OSError when one is missing, or names what the line does not write (nothing is
+    renamed then, and the line's temporary files named so far are removed; a name that is not
+    a temporary name of the line's is never touched)."""
+    with Outputs() as outputs:
+        for name, tmp in staged.items():
+            if (
+                name not in names
+                or Path(tmp).name != tmp
+                or not tmp.startswith(f".{name}-partial-")
+            ):
+                raise OSError(f"the worker staged {tmp!r} for {name!r}: not this line's")
+            outputs.adopt(folder / tmp, folder / name)  # removed unless committed
+            if not (folder / tmp).is_file():
+                raise OSError(f"the worker's file {tmp} is not in {folder}")
+        if sorted(staged) != sorted(names):
+            raise OSError(f"the worker staged {sorted(staged)}, not the line's {sorted(names)}")
+        outputs.commit()
+
+
+@contextlib.contextmanager
+def output_token(folder: Path) -> Iterator[OutputFolder]:
+    """A token file in ``folder`` while the block runs, by which workers that see the same
+    folder know it (:class:`~facesynth.batch.jobs.OutputFolder`); its temporary-file name is
+    one the next run's :func:`clean_partials` removes if this one is killed."""
+    secret = secrets.token_hex(16)
+    fd, name = tempfile.mkstemp(prefix=".decface-batch-partial-", suffix=".token", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="ascii") as f:
+            f.write(secret)
+        yield OutputFolder(str(folder.resolve()), Path(name).name, secret)
+    finally:
+        Path(name).unlink(missing_ok=True)
+
+
 def run_batch(
     lines: list[Line],
     folder: Path,
@@ -238,62 +285,75 @@ def _run_jobs(
     from facesynth.batch.worker import Outcome, carry, run_job
 
     t0 = t1 = time.perf_counter()
-    cpu1 = 0.0
-    client, cluster = _start(options)
+    cpu1 = thread1 = 0.0
     futures: list[Any] = []
-    try:
-        summary.workers = len(client.scheduler_info(n_workers=-1)["workers"])
-        t1, cpu1 = time.perf_counter(), time.process_time()
-        summary.startup_s = t1 - t0
-        log(
-            f"{summary.workers} worker{'s' if summary.workers != 1 else ''} ready in "
-            f"{summary.startup_s:.1f} s ({options.scheduler or 'local cluster'})"
-        )
-        faces = {
-            digest: client.submit(carry, face, key=f"decface-face-{digest[:16]}", pure=False)
-            for digest, face in gatherer.faces.items()
-            if any(j.face == digest for j in jobs)
-        }
-        by_key: dict[str, Job] = {}
-        for job in jobs:
-            key = f"decface-line-{job.id}-{job.digest[:12]}-{os.getpid()}-{t0:.0f}"
-            future = client.submit(
-                run_job, job, faces.get(job.face) if job.face else None, key=key, pure=False
+    with contextlib.ExitStack() as stack:
+        # undone last in, first out: what has not finished is cancelled, the cluster stops
+        # (no worker of ours stages a file after it; a line still running on a cluster of
+        # someone else's sees the token gone and removes its own), the token goes, and then
+        # the temporary files of lines never committed (a worker killed mid-line)
+        stack.callback(clean_partials, folder)
+        into = stack.enter_context(output_token(folder))
+        client, cluster = _start(options)
+        stack.callback(_stop, client, cluster)
+        stack.callback(_cancel, futures)
+        try:
+            summary.workers = len(client.scheduler_info(n_workers=-1)["workers"])
+            t1, cpu1, thread1 = time.perf_counter(), time.process_time(), time.thread_time()
+            summary.startup_s = t1 - t0
+            log(
+                f"{summary.workers} worker{'s' if summary.workers != 1 else ''} ready in "
+                f"{summary.startup_s:.1f} s ({options.scheduler or 'local cluster'})"
             )
-            by_key[future.key] = job
-            futures.append(future)
-        failed = sum(r.status == "error" for r in decided.values())
-        if progress is not None:
-            progress.begin(len(decided))
-        for future in as_completed(futures):
-            job = by_key[future.key]
-            if job.id in decided:  # written once, whatever the scheduler does
-                continue
-            row: Row | None = None
-            try:
-                outcome: Outcome = future.result()
-            except Exception as exc:  # noqa: BLE001  (a line the cluster could not run fails alone)
-                row = Row(job.id, "error", error=_cluster_reason(exc), digest=job.digest)
-            else:
-                summary.worker_pids.add(outcome.worker_pid)
-                if outcome.time is not None:
-                    summary.line_times.append(outcome.time)
-            with _ctrl_c_deferred():  # the files on disk and the line's row agree
-                if row is None:
-                    row = _written(folder, job, outcome)
-                journal.append(row)
-                decided[job.id] = row
-            future.release()
-            failed += row.status == "error"
+            faces = {
+                digest: client.submit(carry, face, key=f"decface-face-{digest[:16]}", pure=False)
+                for digest, face in gatherer.faces.items()
+                if any(j.face == digest for j in jobs)
+            }
+            by_key: dict[str, Job] = {}
+            for job in jobs:
+                key = f"decface-line-{job.id}-{job.digest[:12]}-{os.getpid()}-{t0:.0f}"
+                face = faces.get(job.face) if job.face else None
+                future = client.submit(run_job, job, face, into, key=key, pure=False)
+                by_key[future.key] = job
+                futures.append(future)
+            failed = sum(r.status == "error" for r in decided.values())
             if progress is not None:
-                progress.update(len(decided), failed)
-    finally:
-        summary.run_s = time.perf_counter() - t1 if summary.startup_s else 0.0
-        summary.driver_cpu_s = time.process_time() - cpu1 if summary.startup_s else 0.0
-        for future in futures:
-            if not future.done():
-                future.cancel()
-        _stop(client, cluster)
+                progress.begin(len(decided))
+            for future in as_completed(futures):
+                job = by_key[future.key]
+                if job.id in decided:  # written once, whatever the scheduler does
+                    continue
+                row: Row | None = None
+                try:
+                    outcome: Outcome = future.result()
+                except Exception as exc:  # noqa: BLE001  (a line the cluster could not run fails alone)
+                    row = Row(job.id, "error", error=_cluster_reason(exc), digest=job.digest)
+                else:
+                    summary.worker_pids.add(outcome.worker_pid)
+                    summary.staged_lines += bool(outcome.staged)
+                    if outcome.time is not None:
+                        summary.line_times.append(outcome.time)
+                with _ctrl_c_deferred():  # the files on disk and the line's row agree
+                    if row is None:
+                        row = _written(folder, job, outcome)
+                    journal.append(row)
+                    decided[job.id] = row
+                future.release()
+                failed += row.status == "error"
+                if progress is not None:
+                    progress.update(len(decided), failed)
+        finally:
+            if summary.startup_s:
+                summary.run_s = time.perf_counter() - t1
+                summary.driver_cpu_s = time.process_time() - cpu1
+                summary.main_thread_cpu_s = time.thread_time() - thread1
+
+
+def _cancel(futures: list[Any]) -> None:
+    for future in futures:
+        if not future.done():
+            future.cancel()
 
 
 @contextlib.contextmanager
@@ -328,12 +388,16 @@ def _written(folder: Path, job: Job, outcome: Any) -> Row:
     if not outcome.ok:
         return Row(job.id, "error", outcome.seconds, error=outcome.error, digest=job.digest)
     try:
-        write_outcome(folder, outcome.files)
+        if outcome.staged:
+            commit_staged(folder, outcome.staged, [job.id + OUTPUT_SUFFIX[o] for o in job.outputs])
+        else:
+            write_outcome(folder, outcome.files)
     except OSError as exc:
         return Row(
             job.id, "error", outcome.seconds, error=f"cannot write: {exc}", digest=job.digest
         )
-    return Row(job.id, "ok", outcome.seconds, tuple(outcome.files), digest=job.digest)
+    names = outcome.staged or outcome.files
+    return Row(job.id, "ok", outcome.seconds, tuple(names), digest=job.digest)
 
 
 def _cluster_reason(exc: BaseException) -> str:

@@ -4,10 +4,15 @@
 ``WorkerPlugin``): it loads the lexicon and voices and renders a short clip, which loads the
 face and its textures and compiles (or loads from numba's cache) the synthesizer and
 renderer, so no line pays the start-up that each ``decface render`` pays.  :func:`run_job`
-renders one line with ``decface render``'s own code (:mod:`facesynth.clip`) into a folder of
-the worker's own and returns the files' bytes: the driver alone writes the output folder, so
-workers need no shared disk and a line run twice (its worker died and it was run again
-elsewhere) is still written once.
+renders one line with ``decface render``'s own code (:mod:`facesynth.clip`).  A worker that
+sees the driver's output folder (:class:`~facesynth.batch.jobs.OutputFolder`: the local
+cluster's, or a shared disk) writes the line's files there under temporary names and returns
+only those names; the driver renames them into place together and records the line, so a
+batch killed at any moment still leaves no half file under a final name, and the files never
+cross the network, the scheduler or the driver's process.  Any other worker renders into a
+folder of its own and returns the files' bytes, which the driver writes: workers need no
+shared disk.  Either way the driver alone commits a line, so a line run twice (its worker
+died and it was run again elsewhere) is still written once.
 """
 
 from __future__ import annotations
@@ -21,9 +26,10 @@ from typing import Any
 
 from distributed import WorkerPlugin
 
-from facesynth.batch.jobs import FaceFiles, Job
+from facesynth.batch.jobs import FaceFiles, Job, OutputFolder
 from facesynth.batch.linetime import LineTime, Stopwatch
 from facesynth.batch.manifest import OUTPUT_SUFFIX, TIMELINE_FORMAT
+from facesynth.outputs import Outputs
 
 #: Clips among the outputs (the others are the WAV and the timelines).
 CLIP_OUTPUTS = ("mp4", "gif")
@@ -36,13 +42,16 @@ ENCODER_THREADS = 1
 @dataclass(frozen=True)
 class Outcome:
     """One line's render as it comes back from its worker: ``files`` maps each output's file
-    name to its bytes (empty when it failed, with ``error`` saying why)."""
+    name to its bytes, or — written by the worker into the driver's folder — ``staged`` maps it
+    to the temporary file's name there (both empty when it failed, with ``error`` saying
+    why)."""
 
     id: str
     digest: str
     ok: bool
     seconds: float
     files: dict[str, bytes] = field(default_factory=dict)
+    staged: dict[str, str] = field(default_factory=dict)
     error: str = ""
     warnings: tuple[str, ...] = ()
     worker_pid: int = 0
@@ -133,14 +142,15 @@ def carry(face: FaceFiles) -> FaceFiles:
     return face
 
 
-def run_job(job: Job, face: FaceFiles | None = None) -> Outcome:
-    """Render ``job`` (whose face, if not the shipped one, is ``face``) and return its files;
-    any failure of the line — an unknown voice, an unreadable recording, a photo without a
-    detectable face — comes back as a failed :class:`Outcome` naming the reason, never as an
-    exception that would stop the batch."""
+def run_job(job: Job, face: FaceFiles | None = None, into: OutputFolder | None = None) -> Outcome:
+    """Render ``job`` (whose face, if not the shipped one, is ``face``) and return its files,
+    staged in ``into`` when this worker sees that folder, else as bytes; any failure of the
+    line — an unknown voice, an unreadable recording, a photo without a detectable face, the
+    batch ending before the line — comes back as a failed :class:`Outcome` naming the reason,
+    never as an exception that would stop the batch."""
     watch = Stopwatch()
     try:
-        files, warnings = _render(job, face)
+        files, staged, warnings = _render(job, face, into)
     except Exception as exc:  # noqa: BLE001  (one line's failure is its row's error, never the batch's)
         spent = watch.stop()
         reason = str(exc) or type(exc).__name__
@@ -160,13 +170,18 @@ def run_job(job: Job, face: FaceFiles | None = None) -> Outcome:
         True,
         spent.wall_s,
         files=files,
+        staged=staged,
         warnings=tuple(warnings),
         worker_pid=os.getpid(),
         time=spent,
     )
 
 
-def _render(job: Job, face: FaceFiles | None) -> tuple[dict[str, bytes], list[str]]:
+def _render(
+    job: Job, face: FaceFiles | None, into: OutputFolder | None
+) -> tuple[dict[str, bytes], dict[str, str], list[str]]:
+    """The line's files as bytes, or staged in ``into`` (name → temporary name there); its
+    warnings."""
     from facesynth.clip import ClipOptions, ExtraOutputs, render_clip, render_recording
 
     if (face is None) != (job.face is None) or (face and face.digest != job.face):
@@ -180,14 +195,23 @@ def _render(job: Job, face: FaceFiles | None) -> tuple[dict[str, bytes], list[st
         face=mesh,
         encoder_threads=ENCODER_THREADS,
     )
-    with tempfile.TemporaryDirectory(prefix="decface-batch-line-") as tmp:
+    shared = into is not None and into.visible()
+    names = {o: job.id + OUTPUT_SUFFIX[o] for o in job.outputs}
+    with (
+        tempfile.TemporaryDirectory(prefix="decface-batch-line-") as tmp,
+        Outputs() as staging,
+    ):
         folder = Path(tmp)
-        paths = {o: folder / (job.id + OUTPUT_SUFFIX[o]) for o in job.outputs}
+        if shared:
+            assert into is not None
+            paths = {o: staging.path(Path(into.folder) / n) for o, n in names.items()}
+        else:
+            paths = {o: folder / n for o, n in names.items()}
         clips = [paths[o] for o in CLIP_OUTPUTS if o in paths]
         extra = ExtraOutputs(
             clips=tuple(clips[1:]),
             timelines=tuple((paths[o], TIMELINE_FORMAT[o]) for o in TIMELINE_FORMAT if o in paths),
-            sound_file=paths["wav"].name if "wav" in paths else "",
+            sound_file=names.get("wav", ""),
         )
         out = clips[0] if clips else None
         if job.audio is not None:
@@ -198,5 +222,9 @@ def _render(job: Job, face: FaceFiles | None) -> tuple[dict[str, bytes], list[st
             )
         else:
             report = render_clip(job.text, out, options, wav=paths.get("wav"), extra=extra)
-        files = {p.name: p.read_bytes() for p in paths.values()}
-    return files, list(report.warnings)
+        if not shared:
+            return {n: paths[o].read_bytes() for o, n in names.items()}, {}, list(report.warnings)
+        if into is None or not into.visible():  # the batch ended meanwhile: nobody renames them
+            raise RuntimeError("the batch ended before this line was done")
+        staged = {final.name: tmp_path.name for tmp_path, final in staging.hand_over()}
+    return {}, staged, list(report.warnings)
