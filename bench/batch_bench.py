@@ -31,6 +31,18 @@ run at on an otherwise idle machine — each worker's lines back to back at thei
 blocked time, no faster than the cores allow for the CPU they cost — a projection, printed as
 one, beside the measured rate.
 
+The machine's own ceiling for two workers, in the same run (``--ceiling-lines``): the line's
+own render (``run_job``, what a batch worker runs for a line, readied the same way) called
+back to back in one plain process, then in two at once — no dask, no driver, no scheduler —
+lines/s and each line's time on a core.  What two cores here give two such processes is what
+``--workers 2`` over ``--workers 1`` can reach at best: where the line itself slows when both
+cores are busy (caches and memory shared by the two cores, the host's other guests), no
+batch engine wins it back.  The batch's ratio is printed against that ceiling, and where the
+rest of its cores went, per line: the line's thread on a core, the rest of its worker's
+process, the driver's main thread (committing the files, the journal), the driver's other
+threads (the local cluster's scheduler and nannies, the client), and the time the line's
+thread waited for a core.
+
 On a machine that other work shares, the CPU left to the batch varies: quote the figures with
 the load average this prints.  And where the kernel groups processes by session
 (``sched_autogroup_enabled``, most desktop and many server kernels), it shares the cores
@@ -44,6 +56,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import multiprocessing
+import multiprocessing.queues
+import multiprocessing.synchronize
 import os
 import re
 import resource
@@ -76,7 +91,8 @@ SUMMARY = re.compile(r"workers ready in ([\d.]+) s, lines run in ([\d.]+) s")
 SPLIT = re.compile(
     r"a line took ([\d.]+) s on its worker: ([\d.]+) s on a core"
     r"(?:, ([\d.]+) s waiting for a core, ([\d.]+) s blocked)?"
-    r"; the worker used ([\d.]+) CPU s per line; this process \([^)]*\) ([\d.]+)"
+    r"; the worker used ([\d.]+) CPU s per line; this process \([^)]*\) ([\d.]+), "
+    r"its main thread ([\d.]+)"
 )
 AUTOGROUP = Path("/proc/sys/kernel/sched_autogroup_enabled")
 
@@ -102,6 +118,9 @@ class Run:
     blocked_s: float = 0.0
     worker_cpu_s: float = 0.0
     driver_cpu_s: float = 0.0
+    #: of the driver's CPU per line, its main thread's (the rest: the scheduler's, the
+    #: nannies' and the client's event loop)
+    main_thread_cpu_s: float = 0.0
 
     @property
     def rate(self) -> float:
@@ -133,6 +152,11 @@ class Run:
         rest = self.line_cpu_s - self.on_core_s
         idle_cpu = self.on_core_s + rest * min(1.0, busy / self.line_s)
         return min(self.workers / busy, cores / idle_cpu)
+
+    @property
+    def startup_cpu_s(self) -> float:
+        """CPU seconds the command used besides its lines: its start-up and its end."""
+        return self.cpu_s - self.lines * self.line_cpu_s
 
     @property
     def overhead_ms(self) -> float:
@@ -169,8 +193,6 @@ def _spin(seconds: float) -> None:
 def session_cores(seconds: float = 1.0) -> float:
     """Cores this process's session gets now: a spinning process per core for ``seconds``,
     their CPU time over the wall time (the share the kernel gives a busy session)."""
-    import multiprocessing
-
     n = os.cpu_count() or 1
     ctx = multiprocessing.get_context("fork")
     t, cpu = time.perf_counter(), children_cpu_s()
@@ -243,21 +265,115 @@ def batch(manifest: Path, folder: Path, workers: int, lines: int) -> Run:
         blocked_s=float(split.group(4) or 0.0),
         worker_cpu_s=float(split.group(5)),
         driver_cpu_s=float(split.group(6)),
+        main_thread_cpu_s=float(split.group(7)),
     )
 
 
-def _task_bytes(manifest: Path) -> int:
-    """The size of one line's task as it travels to a worker (the function, by reference,
-    and its Job: pickle, as dask sends them)."""
-    import pickle
+@dataclass
+class Plain:
+    """The line's own render back to back in ``processes`` plain processes at once."""
 
+    processes: int
+    lines: int
+    wall_s: float
+    cpu_s: float
+    on_core_s: float
+    waiting_s: float
+
+    @property
+    def rate(self) -> float:
+        """Lines per second, all the processes together."""
+        return self.lines / self.wall_s
+
+
+def _plain_process(
+    manifest: str,
+    lines: int,
+    ready: multiprocessing.synchronize.Barrier,
+    done: multiprocessing.queues.Queue[tuple[float, float, float, float]],
+) -> None:
+    """One plain process: readied as a batch worker is (its plugin's set-up), then the first
+    ``lines`` lines of ``manifest`` rendered by ``run_job`` back to back, its files staged in
+    a folder of its own as a worker stages them in the batch's; what it took, to ``done``."""
     from facesynth.batch.jobs import Gatherer
     from facesynth.batch.manifest import read_manifest
-    from facesynth.batch.worker import run_job
+    from facesynth.batch.run import output_token
+    from facesynth.batch.worker import BatchWorkerPlugin, run_job
+    from ttsd.api import list_voices
+
+    BatchWorkerPlugin().setup(None)
+    gatherer = Gatherer()
+    jobs = [gatherer.job(line) for line in read_manifest(Path(manifest), voices=list_voices())]
+    jobs = (jobs * (1 + lines // len(jobs)))[:lines]
+    with tempfile.TemporaryDirectory(prefix="batch-bench-plain-") as tmp:
+        with output_token(Path(tmp)) as into:
+            ready.wait()
+            t, cpu = time.perf_counter(), time.process_time()
+            outcomes = [run_job(job, None, into) for job in jobs]
+            wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    if not all(o.ok and o.time for o in outcomes):
+        raise SystemExit(f"a plain render failed: {[o.error for o in outcomes if not o.ok]}")
+    on_core = sum(o.time.on_core_s for o in outcomes if o.time)
+    waiting = sum(max(0.0, o.time.waiting_s) for o in outcomes if o.time)
+    done.put((wall, cpu, on_core, waiting))
+
+
+def plain(manifest: Path, processes: int, lines: int) -> Plain:
+    """The first ``lines`` lines rendered by each of ``processes`` plain processes started
+    together (spawned, as dask's nanny starts its workers), once all are ready."""
+    ctx = multiprocessing.get_context("spawn")
+    ready = ctx.Barrier(processes)
+    done: multiprocessing.queues.Queue[tuple[float, float, float, float]] = ctx.Queue()
+    procs = [
+        ctx.Process(target=_plain_process, args=(str(manifest), lines, ready, done))
+        for _ in range(processes)
+    ]
+    for proc in procs:
+        proc.start()
+    got = [done.get() for _ in procs]
+    for proc in procs:
+        proc.join()
+        if proc.exitcode:
+            raise SystemExit(f"a plain process failed ({proc.exitcode})")
+    return Plain(
+        processes,
+        processes * lines,
+        max(g[0] for g in got),
+        sum(g[1] for g in got),
+        sum(g[2] for g in got),
+        sum(g[3] for g in got),
+    )
+
+
+def _task_bytes(manifest: Path) -> tuple[int, int]:
+    """The size of one line's task as it travels to a worker (the function, by reference,
+    its Job and the output folder: pickle, as dask sends them), and of the outcome that comes
+    back from a worker that staged its files in the folder."""
+    import pickle
+
+    from facesynth.batch.jobs import Gatherer, OutputFolder
+    from facesynth.batch.linetime import LineTime
+    from facesynth.batch.manifest import read_manifest
+    from facesynth.batch.worker import Outcome, run_job
     from ttsd.api import list_voices
 
     line = read_manifest(manifest, voices=list_voices())[0]
-    return len(pickle.dumps((run_job, Gatherer().job(line)), protocol=5))
+    job = Gatherer().job(line)
+    into = OutputFolder(str(manifest.parent.resolve()), ".decface-batch-partial-x.token", "0" * 32)
+    name = line.output_names()[0]
+    outcome = Outcome(
+        job.id,
+        job.digest,
+        True,
+        0.25,
+        staged={name: f".{name}-partial-abcdefgh.mp4"},
+        worker_pid=os.getpid(),
+        time=LineTime(0.25, 0.24, 0.0, 0.25),
+    )
+    return (
+        len(pickle.dumps((run_job, job, None, into), protocol=5)),
+        len(pickle.dumps(outcome, protocol=5)),
+    )
 
 
 def main() -> int:
@@ -265,6 +381,12 @@ def main() -> int:
     ap.add_argument("--lines", type=int, default=200, help="lines in the manifest (200)")
     ap.add_argument(
         "--loop-lines", type=int, default=None, help="lines the shell loop renders (all)"
+    )
+    ap.add_argument(
+        "--ceiling-lines",
+        type=int,
+        default=40,
+        help="lines each plain process renders for the two-process ceiling (40; 0: none)",
     )
     ap.add_argument("--keep", type=Path, help="keep the outputs in this folder")
     args = ap.parse_args()
@@ -293,6 +415,11 @@ def main() -> int:
         for workers in (1, 2):
             runs.append(batch(work / "lines.csv", work / f"batch{workers}", workers, n))
             print(f"  --workers {workers} done ({runs[-1].wall_s:.1f} s)", flush=True)
+        ceiling: list[Plain] = []
+        if args.ceiling_lines > 0:
+            for procs in (1, 2):
+                ceiling.append(plain(work / "lines.csv", procs, args.ceiling_lines))
+                print(f"  {procs} plain process{'es' if procs > 1 else ''} done", flush=True)
         loop, one, two = runs
         print(
             f"\n{'':34} {'lines':>5} {'wall s':>7} {'lines/s':>8} {'steady':>7} "
@@ -305,25 +432,49 @@ def main() -> int:
                 f"{r.name:34} {r.lines:5d} {r.wall_s:7.1f} {r.rate:8.2f} {r.steady_rate:7.2f} "
                 f"{r.rate / loop.rate:7.2f} {start} {ovh} {r.cores:5.2f} {r.cpu_s / r.lines:10.2f}"
             )
+        steady = two.steady_rate / one.steady_rate
         print(
             f"\n--workers 2 / --workers 1: {two.rate / one.rate:.2f}x over the whole command, "
-            f"{two.steady_rate / one.steady_rate:.2f}x once the workers are ready "
+            f"{steady:.2f}x once the workers are ready "
             f"(scaling efficiency {two.steady_rate / (2 * one.steady_rate):.0%}; target >= 1.8x)"
         )
+        if ceiling:
+            p1, p2 = ceiling
+            top = p2.rate / p1.rate
+            print(
+                f"the machine's two-process ceiling (the line's own render, run_job, back to back "
+                f"in plain processes, no dask): {p1.rate:.2f} lines/s in 1, {p2.rate:.2f} in 2 "
+                f"= {top:.2f}x; --workers 2 / --workers 1 once ready is {steady / top:.0%} of it"
+            )
         print(
             f"cores the runs got (CPU s / wall s): {one.cores:.2f} with 1 worker, "
             f"{two.cores:.2f} with 2; CPU s per line {one.cpu_s / n:.2f} and {two.cpu_s / n:.2f}"
         )
         print(
-            "\nper line on its worker, ms: wall = its thread on a core + waiting for a core + "
-            "blocked; the CPU a line costs (worker process + driver); lines per CPU-second"
+            f"start-up (workers ready): {one.startup_s:.1f} s with 1 worker, {two.startup_s:.1f} s "
+            f"with 2; CPU s besides the lines (start-up and end, all processes) "
+            f"{one.startup_cpu_s:.1f} and {two.startup_cpu_s:.1f}"
+        )
+        print(
+            "\nwhere a line's cores went, ms per line: the line's thread on a core | the rest of "
+            "its worker's process | the driver's main thread (commit, journal) | the driver's "
+            "other threads (scheduler, nannies, client) = CPU per line; and the line's thread "
+            "waiting for a core, blocked"
         )
         for r in (one, two):
             print(
-                f"  --workers {r.workers}: {1e3 * r.line_s:4.0f} = {1e3 * r.on_core_s:4.0f} + "
-                f"{1e3 * r.waiting_s:4.0f} + {1e3 * r.blocked_s:3.0f} blocked; CPU "
-                f"{1e3 * r.worker_cpu_s:4.0f} + {1e3 * r.driver_cpu_s:3.0f} = "
-                f"{1e3 * r.line_cpu_s:4.0f}; {1 / r.line_cpu_s:.2f} lines per CPU-second"
+                f"  --workers {r.workers}: {1e3 * r.on_core_s:4.0f} | "
+                f"{1e3 * (r.worker_cpu_s - r.on_core_s):3.0f} | {1e3 * r.main_thread_cpu_s:3.0f} | "
+                f"{1e3 * (r.driver_cpu_s - r.main_thread_cpu_s):3.0f} = "
+                f"{1e3 * r.line_cpu_s:4.0f}; waiting {1e3 * r.waiting_s:4.0f}, blocked "
+                f"{1e3 * r.blocked_s:3.0f}; {1 / r.line_cpu_s:.2f} lines per CPU-second"
+            )
+        for c in ceiling:
+            print(
+                f"  {c.processes} plain process{'es' if c.processes > 1 else '  '}: "
+                f"{1e3 * c.on_core_s / c.lines:4.0f} | "
+                f"{1e3 * (c.cpu_s - c.on_core_s) / c.lines:3.0f} |   - |   - = "
+                f"{1e3 * c.cpu_s / c.lines:4.0f}; waiting {1e3 * c.waiting_s / c.lines:4.0f}"
             )
         idle1, idle2 = one.idle_rate(cores), two.idle_rate(cores)
         print(
@@ -337,10 +488,11 @@ def main() -> int:
             f"{two.overhead_ms:.1f} ms (2 workers) (target <= 50 ms)"
         )
         clips = sorted((work / "batch2").glob("*.mp4"))
-        task = _task_bytes(work / "lines.csv")
+        task, back = _task_bytes(work / "lines.csv")
         print(
-            f"bytes per line: {task} to its worker (the pickled task), "
-            f"{sum(p.stat().st_size for p in clips) / len(clips) / 1e3:.0f} kB back (its MP4)"
+            f"bytes per line: {task} to its worker (the pickled task), {back} back (its "
+            f"outcome); its MP4, {sum(p.stat().st_size for p in clips) / len(clips) / 1e3:.0f} kB, "
+            "written by the worker into the folder (a worker that cannot see it sends it back)"
         )
         load = os.getloadavg()
         print(
