@@ -3,6 +3,9 @@ compressed formats written; bad files refused with the file's name and the fault
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -96,6 +99,27 @@ def test_resample_keeps_time_zero_length_and_pitch(rate, to):
     tone = np.sin(2 * np.pi * 440 * np.arange(n) / rate)
     spectrum = np.abs(np.fft.rfft(resample(tone, rate, to)))
     assert abs(np.argmax(spectrum) * to / len(resample(tone, rate, to)) - 440) < 3
+
+
+@pytest.mark.parametrize("factor", [2, 3, 6])
+@pytest.mark.parametrize("n", [1, 2, 7, 1000])
+def test_a_whole_number_ratio_up_is_resample_polys_own_filter(factor, n):
+    from scipy.signal import resample_poly
+
+    x = np.random.default_rng(n).standard_normal(n)
+    y = resample(x, 8000, 8000 * factor)
+    assert y.shape == (n * factor,)
+    assert np.allclose(y, resample_poly(x, factor, 1), rtol=0, atol=1e-12)
+
+
+def test_a_clip_resamples_its_speech_without_importing_scipy_signal():
+    """scipy.signal takes ~1.5 CPU s to import: a clip's 8 kHz → 48 kHz must not need it."""
+    code = (
+        "import sys, numpy as np; from pcm import resample; "
+        "resample(np.ones(80), 8000, 48000); print('scipy.signal' in sys.modules)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.stdout.strip() == "False", done.stderr
 
 
 def test_resample_refuses_a_rate_of_zero():
