@@ -15,6 +15,7 @@ Every triangle is stored with a positive signed area
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 from importlib import resources
@@ -384,6 +385,22 @@ def load_mesh(path: str | Path | None = None) -> Mesh:
     """Load and validate a mesh file (default: the shipped face).  Texture paths are resolved
     relative to the mesh file.  Raises :class:`MeshError` with the reason on any problem."""
     p = Path(path) if path is not None else default_mesh_path()
+    try:
+        stat = p.stat()
+    except OSError as exc:
+        raise MeshError(f"cannot read mesh file {p}: {exc}") from exc
+    return _load_mesh(str(p), stat.st_mtime_ns, stat.st_size)
+
+
+#: Mesh files a process keeps parsed (a batch worker renders one face for many lines).
+MESH_CACHE = 8
+
+
+@functools.lru_cache(maxsize=MESH_CACHE)
+def _load_mesh(path: str, _mtime_ns: int, _size: int) -> Mesh:
+    """The mesh file at ``path`` parsed once while it stays as it is (the same modification
+    time and size): a :class:`Mesh` is read-only, so every caller may share it."""
+    p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:

@@ -30,6 +30,9 @@ the incremental redraw, whenever the interior or a lip triangle moves, all of th
 
 from __future__ import annotations
 
+import functools
+import os
+
 import numpy as np
 from PIL import Image
 
@@ -68,6 +71,39 @@ def load_atlas(paths: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
 
 
+#: Texture sets whose packed texels a process keeps (a batch worker renders one face for
+#: many lines, a few at most).
+TEXEL_CACHE = 4
+
+
+def packed_texels(paths: tuple) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    """The textures at ``paths`` as the pixel loops read them — ``(texels, atlas width, atlas
+    height, v_offset per texture, (width, height) per texture)`` — read, decoded and packed
+    once per process while the files stay as they are (the same paths, modification times and
+    sizes): a renderer made for each clip of a batch does not decode the same images and pack
+    the same 2 MB again.  The arrays are shared: nobody writes them."""
+    try:
+        key = tuple((os.fspath(p), os.stat(p).st_mtime_ns, os.stat(p).st_size) for p in paths)
+    except OSError:
+        key = ()  # a missing texture: load_atlas says which, uncached
+    if not key:
+        return _pack(tuple(paths))
+    return _packed(key)
+
+
+@functools.lru_cache(maxsize=TEXEL_CACHE)
+def _packed(
+    key: tuple[tuple[str, int, int], ...],
+) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    return _pack(tuple(path for path, _, _ in key))
+
+
+def _pack(paths: tuple) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    atlas, offsets, tex_sizes = load_atlas(paths)
+    texels = scanline.pack_texels(np.clip(np.round(atlas), 0, 255).astype(np.uint8))
+    return texels, atlas.shape[1], atlas.shape[0], offsets, tex_sizes
+
+
 class TextureRasterizer:
     """Holds the frame and the atlas between frames; see the module docstring."""
 
@@ -89,10 +125,7 @@ class TextureRasterizer:
         self.triangles = np.asarray(triangles, np.int64)
         self.layers = [np.asarray(i, np.int64) for i in layers]
         self.size = size
-        atlas, offsets, tex_sizes = load_atlas(textures)
-        self.atlas_w = atlas.shape[1]
-        self.atlas_h = atlas.shape[0]
-        self.texels = scanline.pack_texels(np.clip(np.round(atlas), 0, 255).astype(np.uint8))
+        self.texels, self.atlas_w, self.atlas_h, offsets, tex_sizes = packed_texels(textures)
         # texture fractions → atlas pixels
         uv = np.array(uv, dtype=np.float64) * tex_sizes[triangle_texture][:, None, :]
         uv[:, :, 1] += offsets[triangle_texture][:, None]

@@ -181,3 +181,28 @@ def test_bad_uv_entries_are_rejected(doc: dict) -> None:
         parse_mesh(_broken(doc, uv=uv))
     with pytest.raises(MeshError, match="one entry per triangle"):
         parse_mesh(_broken(doc, uv=doc["uv"][:-1]))
+
+
+def test_a_mesh_and_its_textures_are_read_once_until_their_files_change(tmp_path, doc: dict):
+    """A batch worker makes a renderer per clip: the same files are parsed and packed once,
+    and a file changed on disk is read again, never served stale."""
+    from PIL import Image
+
+    from facesynth.render.texture import packed_texels
+
+    face, mouth, mesh = tmp_path / "face.png", tmp_path / "mouthparts.png", tmp_path / "m.json"
+    Image.new("RGB", (512, 320), (10, 200, 30)).save(face)
+    Image.new("RGB", (128, 64), (200, 10, 30)).save(mouth)
+    mesh.write_text(json.dumps(doc))
+    first = load_mesh(mesh)
+    assert load_mesh(mesh) is first
+    texels = packed_texels(first.textures)
+    assert packed_texels(first.textures) is texels
+    mesh.write_text(json.dumps({**doc, "description": "changed"}))
+    assert load_mesh(mesh) is not first and load_mesh(mesh).textures == first.textures
+    Image.new("RGB", (512, 320), (90, 90, 90)).save(face)
+    again = packed_texels(first.textures)
+    assert not np.array_equal(again[0], texels[0])
+    face.unlink()
+    with pytest.raises(ValueError, match="cannot read texture"):
+        packed_texels(first.textures)
