@@ -202,11 +202,14 @@ def _render(
         Outputs() as staging,
     ):
         folder = Path(tmp)
+        paths = {o: folder / n for o, n in names.items()}
         if shared:
             assert into is not None
-            paths = {o: staging.path(Path(into.folder) / n) for o, n in names.items()}
-        else:
-            paths = {o: folder / n for o, n in names.items()}
+            try:
+                paths = {o: staging.path(Path(into.folder) / n) for o, n in names.items()}
+            except OSError:  # seen but not writable here (another user): the bytes travel
+                staging.discard()
+                shared = False
         clips = [paths[o] for o in CLIP_OUTPUTS if o in paths]
         extra = ExtraOutputs(
             clips=tuple(clips[1:]),

@@ -115,3 +115,23 @@ def test_a_commit_with_a_file_missing_or_not_the_lines_renames_none(tmp_path):
         with pytest.raises(OSError, match="not this line's"):
             commit_staged(tmp_path, staged, ["a.mp4"])
     assert os.listdir(tmp_path) == ["keep.txt"]
+
+
+def test_a_worker_that_sees_the_folder_but_cannot_write_it_sends_the_bytes(tmp_path, monkeypatch):
+    from facesynth.outputs import Outputs
+
+    out = tmp_path / "out"
+    out.mkdir()
+    path = Outputs.path
+
+    def refused(self: Outputs, final: Path, *, folder: bool = False) -> Path:
+        if Path(final).parent == out:
+            raise PermissionError(13, "Permission denied", str(final))
+        return path(self, final, folder=folder)
+
+    monkeypatch.setattr(Outputs, "path", refused)
+    with output_token(out) as into:
+        outcome = run_job(a_job(tmp_path), None, into)
+        assert os.listdir(out) == [into.token]
+    assert outcome.ok, outcome.error
+    assert not outcome.staged and outcome.files["hi.mp4"][4:8] == b"ftyp"
