@@ -3,6 +3,7 @@
     python3 bench/batch_bench.py                       # 200 lines: loop, --workers 1, --workers 2
     python3 bench/batch_bench.py --lines 20            # a quick look
     python3 bench/batch_bench.py --loop-lines 40       # time the loop on the first 40 lines only
+    python3 bench/batch_bench.py --ceiling-lines 0     # without the two-process ceiling
 
 The same manifest of short lines (a second or so of speech each, one MP4 per line) is rendered
 three ways, each a real command timed by the wall clock from start to exit:
