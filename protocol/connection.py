@@ -25,6 +25,7 @@ changes nothing.
 from __future__ import annotations
 
 from enum import Enum
+from typing import Any
 
 from protocol.errors import ErrorCode, ProtocolError
 from protocol.events import (
@@ -45,9 +46,12 @@ from protocol.framing import (
     FrameDecoder,
     decode_body,
     encode_frame,
+    flat_map,
+    frame_header,
     new_packer,
+    unpack_body,
 )
-from protocol.wire import MAX_REQUEST_ID, from_wire, server_phrase, to_wire
+from protocol.wire import MAX_NAME_LEN, MAX_REQUEST_ID, from_wire, server_phrase, to_wire
 
 
 class Role(Enum):
@@ -103,6 +107,9 @@ class Connection:
         self._sends = {kind: t for (who, kind), t in TRANSITIONS.items() if who is self.role}
         self._receives = {kind: t for (who, kind), t in TRANSITIONS.items() if who is peer}
         self._outstanding: set[int] = set()
+        #: the one call message each end receives in OPEN ("req" at a server, "rep" at a
+        #: client), read by :meth:`_open_call` (and sent by :meth:`_send_call`) in one step
+        self._calls_in = "req" if self.role is Role.SERVER else "rep"
         self._eof = False
         self._error: ProtocolError | None = None
         #: The peer's Hello (server end) or Welcome (client end) once received.
@@ -168,6 +175,10 @@ class Connection:
                     )
                 self.state = State.CLOSED
                 return ConnectionClosed()
+            if self.state is State.OPEN:
+                call = self._open_call(body)
+                if call is not None:
+                    return call
             event = from_wire(decode_body(body))
             self._on_receive(event)
             return event
@@ -178,6 +189,40 @@ class Connection:
                 self.state = State.ERROR
                 self._error = exc
             raise exc from None
+
+    def _open_call(self, body: bytes) -> Request | Reply | None:
+        """The usual message of an open connection in one step: a request at the server, a
+        reply at the client, exactly its keys, well typed, its ``args``/``result`` a map of
+        str keys to plain leaves (what the strict decode, :func:`from_wire` and
+        :meth:`_on_receive` accept, checked at once).  None for anything else, then read by
+        those (for their errors and the other messages); nothing is changed then."""
+        msg = unpack_body(body)
+        if type(msg) is not dict or msg.get("t") != self._calls_in:
+            return None
+        rid = msg.get("id")
+        if type(rid) is not int or not 0 <= rid <= MAX_REQUEST_ID:
+            return None
+        outstanding = self._outstanding
+        if self.role is Role.SERVER:
+            op, args = msg.get("op"), msg.get("args")
+            if (
+                len(msg) != 4
+                or type(op) is not str
+                or len(op) > MAX_NAME_LEN
+                or type(args) is not dict
+                or not flat_map(args)
+                or rid in outstanding
+            ):
+                return None
+            outstanding.add(rid)
+            return Request(rid, op, args)
+        result = msg.get("result")
+        if len(msg) != 3 or type(result) is not dict or not flat_map(result):
+            return None
+        if rid not in outstanding:
+            return None
+        outstanding.discard(rid)
+        return Reply(rid, result)
 
     def _admit_bad_request(self, exc: ProtocolError, rid: int) -> ProtocolError:
         """A malformed request with a readable id ``rid``: make it answerable, or make it fatal."""
@@ -262,6 +307,10 @@ class Connection:
         event: Hello | Challenge | Auth | Welcome | Request | Reply | ErrorReply | Event,
     ) -> bytes:
         """The bytes to write for ``event``; ``ProtocolError`` (non-fatal) if it may not be sent."""
+        if self.state is State.OPEN:
+            data = self._send_call(event)
+            if data is not None:
+                return data
         new_state = self._check_send(event)
         data = encode_frame(to_wire(event), self.max_frame_size, self._packer)
         # Commit only after encoding succeeded, so a failed send changes nothing.
@@ -274,6 +323,36 @@ class Connection:
         if new_state is not None:
             self.state = new_state
         return data
+
+    def _send_call(self, event: object) -> bytes | None:
+        """The usual message of an open connection in one step: a request from the client
+        (a fresh id), a reply from the server (to an outstanding id), encoded within the
+        frame limit.  None for anything else, then sent by the full checks (for their errors
+        and the other messages); nothing is changed then."""
+        message: dict[str, Any]
+        if type(event) is Reply and self.role is Role.SERVER:
+            rid = event.id
+            if rid not in self._outstanding:
+                return None
+            message = {"t": "rep", "id": rid, "result": event.result}
+        elif type(event) is Request and self.role is Role.CLIENT:
+            rid = event.id
+            if type(rid) is not int or not 0 <= rid <= MAX_REQUEST_ID or rid in self._outstanding:
+                return None
+            message = {"t": "req", "id": rid, "op": event.op, "args": event.args}
+        else:
+            return None
+        try:
+            body = self._packer.pack(message)
+        except Exception:  # noqa: BLE001 - encode_frame says why, on the full path
+            return None
+        if len(body) > self.max_frame_size:
+            return None
+        if message["t"] == "rep":
+            self._outstanding.discard(rid)
+        else:
+            self._outstanding.add(rid)
+        return frame_header(len(body)) + body
 
     def _check_send(self, event: object) -> State | None:
         """The state after sending ``event`` (None: unchanged), from :data:`TRANSITIONS` read

@@ -115,6 +115,25 @@ def _flat_plain(msg: dict[Any, Any]) -> bool:
     return True
 
 
+def flat_map(value: dict[Any, Any]) -> bool:
+    """Whether a decoded map holds str keys and leaf values only (checked at C speed): the
+    arguments or result of a call such as a clock poll, plain at any depth limit."""
+    return _KEYS.issuperset(map(type, value)) and _LEAVES.issuperset(map(type, value.values()))
+
+
+def unpack_body(body: bytes) -> Any:
+    """A frame body as msgpack decodes it (ext types refused, nothing may follow), or None
+    where it does not decode; :func:`decode_body` says why, and what else it must be."""
+    try:
+        return msgpack.unpackb(body, raw=False, strict_map_key=True, ext_hook=_reject_ext)
+    except Exception:  # noqa: BLE001 - msgpack raises many types for garbage
+        return None
+
+
+#: The 4-byte length prefix of a body of N bytes: ``frame_header(N) + body`` is the frame.
+frame_header = _HEADER.pack
+
+
 def new_packer() -> msgpack.Packer:
     """A msgpack packer for :func:`encode_frame`, made once per connection end (one is not
     safe for two threads at once: a connection end is used by one task at a time)."""
