@@ -176,20 +176,16 @@ def encode_samples(
 # --- one function per op ----------------------------------------------------------------------
 
 
+#: The keys of the usual get_time answer (all ints), checked at C speed by :func:`_parse_time`.
+_TIME_KEYS = frozenset({"device", "time", "rate", "monotonic_ns", "latency"})
+_INTS = frozenset({int})
+
+
 def _parse_time(r: dict[str, Any]) -> TimeReading:
     # The face polls the clock every frame: check the usual answer (five ints, nothing else)
     # directly; anything else gets the full check and its message.
-    if len(r) == 5 and "device" in r and "time" in r and "rate" in r and "monotonic_ns" in r:
-        device, now, rate, ns = r["device"], r["time"], r["rate"], r["monotonic_ns"]
-        latency = r.get("latency")
-        if (
-            type(device) is int
-            and type(now) is int
-            and type(rate) is int
-            and type(ns) is int
-            and type(latency) is int
-        ):
-            return TimeReading(device, now, rate, ns, latency)
+    if r.keys() == _TIME_KEYS and _INTS.issuperset(map(type, r.values())):
+        return TimeReading(r["device"], r["time"], r["rate"], r["monotonic_ns"], r["latency"])
     r = parse_result("get_time", r)
     return TimeReading(r["device"], r["time"], r["rate"], r["monotonic_ns"], r.get("latency", 0))
 

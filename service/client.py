@@ -606,6 +606,8 @@ class Client(ServiceIdentity):
         """A subclass's hook: the connection just failed."""
 
     def _wake_all(self) -> None:
+        if len(self._pending) < 2 and not self._event_waiters:
+            return  # the reader alone (it wakes no one) or nobody waits
         for waiter in self._pending.values():
             waiter.wake()
         for waiter in self._event_waiters:

@@ -32,7 +32,7 @@ import socket
 import ssl
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
 import trio
 
@@ -194,6 +194,11 @@ class Service(Generic[S]):
         self._ids = itertools.count(1)
         #: each op's handler, by op name (every op of the registry has one)
         self.handlers = {name: getattr(self, f"_op_{name}") for name in self.ops}
+        #: each op's spec, its compiled argument check (None: the full check only) and its
+        #: handler, found in one lookup per request
+        self._calls = {
+            name: (spec, spec._fast_args, self.handlers[name]) for name, spec in self.ops.items()
+        }
 
     # -- what a subclass may change ------------------------------------------------------------
     def welcome(self, session: S) -> Welcome:
@@ -457,13 +462,19 @@ class Service(Generic[S]):
         finally:
             session.outstanding -= 1
 
+    def _unknown_op(self, req: Request) -> NoReturn:
+        lookup_op(self.ops, req.op, req.id)  # raises BadOp, naming the op
+        raise AssertionError(f"no handler for op {req.op!r}")
+
     async def _answer(self, session: Session, req: Request) -> None:
         """Run one request and send its answer."""
         self.stats["requests"] += 1
         try:
-            spec = lookup_op(self.ops, req.op, req.id)
-            args = validate_args(spec, req.args, req.id)
-            result = await self.handlers[spec.name](session, req.id, args)
+            spec, fast_args, handler = self._calls.get(req.op) or self._unknown_op(req)
+            args = None if fast_args is None else fast_args(req.args)
+            if args is None:  # not the usual arguments: the full check, and its message
+                args = validate_args(spec, req.args, req.id)
+            result = await handler(session, req.id, args)
             try:
                 await session.send(Reply(req.id, result))
                 return

@@ -353,7 +353,9 @@ def _same_reading(messages: list, as_client: bool) -> None:
 
 @SETTINGS
 @given(rid=call_ids, op=names, args=call_maps, result=call_maps, outstanding=st.booleans())
-def test_open_calls_sent_as_the_full_checks_send_them(rid, op, args, result, outstanding) -> None:
+def test_open_calls_sent_as_the_full_checks_send_them(
+    rid: object, op: str, args: dict, result: dict, outstanding: bool
+) -> None:
     """Requests and replies sent in one step give the bytes (or the error) and the state the
     full checks give."""
     outcomes = []
@@ -366,7 +368,8 @@ def test_open_calls_sent_as_the_full_checks_send_them(rid, op, args, result, out
             server._outstanding.add(rid)
             client._outstanding.add(rid)
         got: list[object] = []
-        for conn, event in ((client, Request(rid, op, args)), (server, Reply(rid, result))):
+        sends = ((client, Request(rid, op, args)), (server, Reply(rid, result)))  # type: ignore[arg-type]
+        for conn, event in sends:
             try:
                 got.append(conn.send(event))
             except ProtocolError as exc:
