@@ -37,6 +37,7 @@ import contextlib
 import os
 import random
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -170,16 +171,58 @@ async def streams_ok(host: str, port: int, streams: int, seconds: float) -> tupl
     return ok, detail
 
 
-def _poll_worker(host: str, port: int, clients: int, seconds: float, start_at: float) -> list[int]:
+async def poll_echo(
+    host: str, port: int, clients: int, seconds: float, start_at: float | None = None
+) -> list[int]:
+    """:func:`poll_latency` through the bare echo server at ``port``: the same 60 Hz pollers
+    from random phases, each round trip a bare trio socket's (the floor at this client count)."""
+    samples: list[int] = []
+    socks = [echo_connect(port) for _ in range(clients)]
+    period = 1.0 / POLL_HZ
+    try:
+        for sock in socks:
+            await echo_round_trip(sock)
+        if start_at is not None:
+            await trio.sleep(max(0.0, start_at - time.time()))
+
+        async def poller(sock: socket.socket) -> None:
+            start = trio.current_time() + random.random() * period
+            end = start + seconds
+            tick = start
+            while tick < end:
+                await trio.sleep_until(tick)
+                t0 = time.perf_counter_ns()
+                await echo_round_trip(sock)
+                samples.append(time.perf_counter_ns() - t0)
+                tick += period
+
+        async with trio.open_nursery() as nursery:
+            for sock in socks:
+                nursery.start_soon(poller, sock)
+    finally:
+        for sock in socks:
+            sock.close()
+    return samples
+
+
+#: What a row polls: the audio server's get_time, or the bare echo server.
+POLLERS = {"get_time": poll_latency, "echo": poll_echo}
+
+
+def _poll_worker(
+    kind: str, host: str, port: int, clients: int, seconds: float, start_at: float
+) -> list[int]:
     """One worker process's share of the pollers (run in a fresh interpreter)."""
-    return trio.run(poll_latency, host, port, clients, seconds, start_at)
+    return trio.run(POLLERS[kind], host, port, clients, seconds, start_at)
 
 
-def measure_latency(host: str, port: int, clients: int, seconds: float, procs: int) -> list[int]:
+def measure_latency(
+    host: str, port: int, clients: int, seconds: float, procs: int, kind: str = "get_time"
+) -> list[int]:
     """Round trips of ``clients`` pollers spread over ``procs`` client processes."""
     procs = max(1, min(procs, clients))
     if procs == 1:
-        return trio.run(poll_latency, host, port, clients, seconds)
+        return trio.run(POLLERS[kind], host, port, clients, seconds)
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -187,51 +230,77 @@ def measure_latency(host: str, port: int, clients: int, seconds: float, procs: i
     ctx = multiprocessing.get_context("spawn")
     start_at = time.time() + 3.0 + 0.02 * clients  # every worker started and connected
     with ProcessPoolExecutor(procs, mp_context=ctx) as pool:
-        futures = [pool.submit(_poll_worker, host, port, n, seconds, start_at) for n in shares]
+        futures = [
+            pool.submit(_poll_worker, kind, host, port, n, seconds, start_at) for n in shares
+        ]
         return [ns for f in futures for ns in f.result()]
 
 
-#: A bare trio echo server (raw socket, no protocol), for the machine's floor (see echo_floor).
+#: A bare trio echo server (raw sockets, no protocol), for the machine's floor (see echo_floor):
+#: one task per connection, answering each read with 60 bytes (a get_time answer's size).
 ECHO_SERVER = """
 import socket, sys, trio
+
+async def serve(conn):
+    conn.setblocking(False)
+    conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    with conn:
+        while True:
+            try:
+                data = conn.recv(65536)
+            except BlockingIOError:
+                await trio.lowlevel.wait_readable(conn)
+                continue
+            except OSError:
+                return
+            if not data:
+                return
+            conn.send(bytes(60))
 
 async def main():
     listener = socket.socket()
     listener.bind(("127.0.0.1", 0))
-    listener.listen()
+    listener.listen(4096)
+    listener.setblocking(False)
     print(listener.getsockname()[1], flush=True)
-    await trio.lowlevel.wait_readable(listener)
-    conn, _ = listener.accept()
-    conn.setblocking(False)
-    conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    while True:
-        try:
-            data = conn.recv(65536)
-        except BlockingIOError:
-            await trio.lowlevel.wait_readable(conn)
-            continue
-        if not data:
-            return
-        conn.send(bytes(60))
+    async with trio.open_nursery() as nursery:
+        while True:
+            try:
+                conn, _ = listener.accept()
+            except BlockingIOError:
+                await trio.lowlevel.wait_readable(listener)
+                continue
+            nursery.start_soon(serve, conn)
 
 trio.run(main)
 """
 
 
+def echo_connect(port: int) -> socket.socket:
+    """A non-blocking connection to the bare echo server, as a get_time client's is set up."""
+    sock = socket.create_connection(("127.0.0.1", port))
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    sock.setblocking(False)
+    return sock
+
+
 @contextlib.contextmanager
-def echo_server() -> Iterator[tuple[socket.socket, int]]:
-    """Start the bare echo server; yield a connected non-blocking socket and its process id."""
+def echo_process() -> Iterator[tuple[int, int]]:
+    """Start the bare echo server; yield its port and process id."""
     proc = subprocess.Popen([sys.executable, "-c", ECHO_SERVER], stdout=subprocess.PIPE)
     try:
         assert proc.stdout is not None  # stdout=PIPE
-        port = int(proc.stdout.readline())
-        sock = socket.create_connection(("127.0.0.1", port))
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        sock.setblocking(False)
-        with sock:
-            yield sock, proc.pid
+        yield int(proc.stdout.readline()), proc.pid
     finally:
+        proc.terminate()
         proc.wait(5)
+
+
+@contextlib.contextmanager
+def echo_server() -> Iterator[tuple[socket.socket, int]]:
+    """Start the bare echo server; yield a connected non-blocking socket and its process id."""
+    with echo_process() as (port, pid), echo_connect(port) as sock:
+        yield sock, pid
 
 
 async def echo_round_trip(sock: socket.socket) -> None:
@@ -280,6 +349,14 @@ def _per_call_us(before: int | None, after: int | None, calls: int) -> str:
     return "n/a" if before is None or after is None else f"{(after - before) / calls / 1000:.1f}"
 
 
+def _row(label: str, procs: int, lat: list[int], note: str) -> None:
+    print(
+        f"  {label}  {procs:>5}  {len(lat):>6}  {pct(lat, 0.5):7.1f}  {pct(lat, 0.99):7.1f}  "
+        f"{max(lat) / 1000:8.1f}  {os.getloadavg()[0]:5.2f}  {note}",
+        flush=True,
+    )
+
+
 async def get_time_cpu(host: str, port: int, server_pid: int | None, calls: int) -> tuple[str, str]:
     """Client and server CPU µs per get_time over ``calls`` back-to-back calls."""
     async with AudioClient.connect(host, port, client_name="bench-cpu") as c:
@@ -317,18 +394,24 @@ def run(host: str, port: int, args: argparse.Namespace, server_pid: int | None =
         f"  {'load':>5}"
     )
     # the floor is measured before and after the rows (the load may change meanwhile); each
-    # row's p50 is also given as a ratio to the floor measured just before that row
+    # row's p50 is also given as a ratio to the floor measured just before that row; a row of
+    # several clients is followed by the bare echo polled the same way (its floor there)
     floors: list[list[int]] = []
-    for n in args.clients:
-        for procs in sorted({max(1, min(p, n)) for p in args.procs}):
-            floors.append(trio.run(echo_floor, min(args.seconds, 2.0)))
-            lat = measure_latency(host, port, n, args.seconds, procs)
-            print(
-                f"  {n:>7}  {procs:>5}  {len(lat):>6}  {pct(lat, 0.5):7.1f}  "
-                f"{pct(lat, 0.99):7.1f}  {max(lat) / 1000:8.1f}  {os.getloadavg()[0]:5.2f}"
-                f"  p50 {pct(lat, 0.5) / pct(floors[-1], 0.5):.2f}x the floor before it",
-                flush=True,
-            )
+    ratios: list[float] = []  # 1-client rows: p50 / the floor before it
+    many: list[tuple[int, int, list[int], list[int]]] = []  # (clients, procs, ours, echo)
+    with echo_process() as (echo_port, _):
+        for n in args.clients:
+            for procs in sorted({max(1, min(p, n)) for p in args.procs}):
+                floors.append(trio.run(echo_floor, min(args.seconds, 2.0)))
+                lat = measure_latency(host, port, n, args.seconds, procs)
+                ratio = pct(lat, 0.5) / pct(floors[-1], 0.5)
+                _row(f"{n:>7}", procs, lat, f"p50 {ratio:.2f}x the floor before it")
+                if n == 1:
+                    ratios.append(ratio)
+                    continue
+                echo = measure_latency("127.0.0.1", echo_port, n, args.seconds, procs, "echo")
+                _row("   echo", procs, echo, f"bare trio echo, {n} clients")
+                many.append((n, procs, lat, echo))
     floor = trio.run(echo_floor, args.seconds)
     print(
         f"  floor (bare trio echo, 1 client, no protocol): p50 {pct(floor, 0.5):.1f}  "
@@ -336,13 +419,32 @@ def run(host: str, port: int, args: argparse.Namespace, server_pid: int | None =
         + ", ".join(f"{pct(f, 0.5):.1f}" for f in floors),
         flush=True,
     )
+    cpu: tuple[str, ...] | None = None
     if args.cpu_calls > 0:
-        client_us, server_us = trio.run(get_time_cpu, host, port, server_pid, args.cpu_calls)
-        echo_client_us, echo_server_us = trio.run(echo_cpu, args.cpu_calls)
+        cpu = trio.run(get_time_cpu, host, port, server_pid, args.cpu_calls)
+        cpu += trio.run(echo_cpu, args.cpu_calls)
         print(
             f"CPU per get_time ({args.cpu_calls} back-to-back calls, 1 client, us): "
-            f"client {client_us}, server {server_us}; bare trio echo: client {echo_client_us}, "
-            f"server {echo_server_us}; load {os.getloadavg()[0]:.2f}",
+            f"client {cpu[0]}, server {cpu[1]}; bare trio echo: client {cpu[2]}, "
+            f"server {cpu[3]}; load {os.getloadavg()[0]:.2f}",
+            flush=True,
+        )
+    print("targets:")
+    if ratios:
+        print(
+            f"  1 client, get_time p50 / the bare echo's: {statistics.median(ratios):.2f}x "
+            f"(median of {len(ratios)} row(s): {', '.join(f'{r:.2f}' for r in ratios)}; "
+            "target <= 1.3x)"
+        )
+    for n, procs, lat, echo in many:
+        print(
+            f"  {n} clients over {procs} process(es), p99: get_time {pct(lat, 0.99) / 1000:.2f} ms "
+            f"(target <= 5 ms), bare echo {pct(echo, 0.99) / 1000:.2f} ms; p50 "
+            f"{pct(lat, 0.5) / 1000:.2f} ms vs {pct(echo, 0.5) / 1000:.2f} ms"
+        )
+    if cpu is not None:
+        print(
+            f"  CPU per call, us: client {cpu[0]} (echo {cpu[2]}), server {cpu[1]} (echo {cpu[3]})",
             flush=True,
         )
     if not args.streams:
