@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import os
 import random
 import socket
@@ -41,7 +42,7 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -80,31 +81,42 @@ async def poll_latency(
     conns = [
         await AudioClient.connect(host, port, client_name=f"bench-poll-{i}") for i in range(clients)
     ]
-    period = 1.0 / POLL_HZ
     try:
         for c in conns:  # warm up each connection once
             await c.get_time()
-        if start_at is not None:
-            await trio.sleep(max(0.0, start_at - time.time()))
-
-        async def poller(c: AudioClient) -> None:
-            start = trio.current_time() + random.random() * period
-            end = start + seconds
-            tick = start
-            while tick < end:
-                await trio.sleep_until(tick)
-                t0 = time.perf_counter_ns()
-                await c.get_time()
-                samples.append(time.perf_counter_ns() - t0)
-                tick += period
-
-        async with trio.open_nursery() as nursery:
-            for c in conns:
-                nursery.start_soon(poller, c)
+        await poll_all([c.get_time for c in conns], seconds, start_at, samples)
     finally:
         for c in conns:
             await c.aclose()
     return samples
+
+
+async def poll_all(
+    round_trips: list[Callable[[], Awaitable[object]]],
+    seconds: float,
+    start_at: float | None,
+    samples: list[int],
+) -> None:
+    """From ``start_at`` (``time.time()`` seconds; None: now), run each round trip at 60 Hz
+    from a random phase for ``seconds``, appending each one's time (ns) to ``samples``."""
+    if start_at is not None:
+        await trio.sleep(max(0.0, start_at - time.time()))
+    period = 1.0 / POLL_HZ
+
+    async def poller(round_trip: Callable[[], Awaitable[object]]) -> None:
+        start = trio.current_time() + random.random() * period
+        end = start + seconds
+        tick = start
+        while tick < end:
+            await trio.sleep_until(tick)
+            t0 = time.perf_counter_ns()
+            await round_trip()
+            samples.append(time.perf_counter_ns() - t0)
+            tick += period
+
+    async with trio.open_nursery() as nursery:
+        for round_trip in round_trips:
+            nursery.start_soon(poller, round_trip)
 
 
 async def streams_ok(host: str, port: int, streams: int, seconds: float) -> tuple[bool, str]:
@@ -178,27 +190,12 @@ async def poll_echo(
     from random phases, each round trip a bare trio socket's (the floor at this client count)."""
     samples: list[int] = []
     socks = [echo_connect(port) for _ in range(clients)]
-    period = 1.0 / POLL_HZ
     try:
         for sock in socks:
             await echo_round_trip(sock)
-        if start_at is not None:
-            await trio.sleep(max(0.0, start_at - time.time()))
-
-        async def poller(sock: socket.socket) -> None:
-            start = trio.current_time() + random.random() * period
-            end = start + seconds
-            tick = start
-            while tick < end:
-                await trio.sleep_until(tick)
-                t0 = time.perf_counter_ns()
-                await echo_round_trip(sock)
-                samples.append(time.perf_counter_ns() - t0)
-                tick += period
-
-        async with trio.open_nursery() as nursery:
-            for sock in socks:
-                nursery.start_soon(poller, sock)
+        await poll_all(
+            [functools.partial(echo_round_trip, sock) for sock in socks], seconds, start_at, samples
+        )
     finally:
         for sock in socks:
             sock.close()
