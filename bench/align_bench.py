@@ -206,7 +206,7 @@ def score(true: Sequence[Phone], aligned: Sequence[Phone], rate: int) -> Tally:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sentences", type=Path, help="a text file, one sentence per line")
-    ap.add_argument("--voices", help="comma-separated voices (default: all eight)")
+    ap.add_argument("--voices", help="comma-separated voices (default: the eight Klatt voices)")
     ap.add_argument("--rate", type=float, default=180.0, help="words per minute (default 180)")
     ap.add_argument(
         "--sample-rates",
@@ -228,7 +228,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--sample-rates: not a list of integers: {args.sample_rates!r}", file=sys.stderr)
         return 2
     sentences = [s.strip() for s in args.sentences.read_text().splitlines() if s.strip()]
-    voices = args.voices.split(",") if args.voices else api.list_voices()
+    # the Klatt voices: a neural voice's phones are its model's estimate, not exact to the sample
+    klatt = [v["name"] for v in api.voice_maps() if v["kind"] == "klatt"]
+    voices = args.voices.split(",") if args.voices else klatt
     print(
         f"{len(sentences)} sentences x {len(voices)} voices, {args.rate:g} wpm, "
         f"{', '.join(str(r) for r in rates)} Hz"

@@ -23,7 +23,11 @@ consecutive bilabials (one closing of the lips: "limp", "same morning"):
    never past the middle of a neighbouring phone — the one nearest the aligner's end, placed at
    its steepest point hop to hop in the band that changes most;
 3. the closure: likewise the abrupt fall nearest the aligner's start, at least
-   :data:`MIN_CLOSED_S` and at most :data:`MAX_CLOSED_S` before the release;
+   :data:`MIN_CLOSED_S` and at most :data:`MAX_CLOSED_S` before the release; the lips open
+   once, so the release is then the first rise at least :data:`MIN_CLOSED_S` after the
+   closure, unless the sound falls again before the rise of step 2 (another closure): the
+   model hears a stop's aspiration as part of the stop, and the vowel after it may grow
+   louder again where the aligner ends the stop;
 4. the sound between them must be a valley, at least :data:`MIN_JUMP_DB` below the sound on
    either side in some band, and in no band louder than on both sides
    (:data:`LOUD_PERCENTILE`: not a vowel between two stops); else the aligner's boundaries
@@ -132,11 +136,16 @@ def _landmarks(
     falls = _events(-slope.min(axis=1), MIN_JUMP_DB)
     if not len(rises) or not len(falls):
         return None
-    rise = _pinpoint(e, int(rises[np.argmin(np.abs(t0 + rises * HOP_S - end_s))]), steps, 1)
-    falls = falls[(falls >= rise - MAX_CLOSED_S / HOP_S) & (falls <= rise - MIN_CLOSED_S / HOP_S)]
-    if not len(falls):
+    rise_at = int(rises[np.argmin(np.abs(t0 + rises * HOP_S - end_s))])
+    rise = _pinpoint(e, rise_at, steps, 1)
+    near = falls[(falls >= rise - MAX_CLOSED_S / HOP_S) & (falls <= rise - MIN_CLOSED_S / HOP_S)]
+    if not len(near):
         return None
-    fall = _pinpoint(e, int(falls[np.argmin(np.abs(t0 + falls * HOP_S - start_s))]), steps, -1)
+    fall_at = int(near[np.argmin(np.abs(t0 + near * HOP_S - start_s))])
+    fall = _pinpoint(e, fall_at, steps, -1)
+    opening = _first_opening(rises, falls, fall, rise_at)
+    if opening != rise_at:
+        rise = _pinpoint(e, opening, steps, 1)
     within = level[fall + steps : max(fall + steps + 1, rise - steps)]
     inside = np.median(within, axis=0)
     before, after = level[max(0, fall - steps)], level[min(n - 1, rise + steps)]
@@ -147,6 +156,18 @@ def _landmarks(
     if np.any(np.percentile(within, LOUD_PERCENTILE, axis=0) > np.maximum(before, after)):
         return None  # a louder sound inside (a vowel between two stops): not one closure
     return t0 + fall * HOP_S, t0 + rise * HOP_S
+
+
+def _first_opening(rises: np.ndarray, falls: np.ndarray, fall: int, rise_at: int) -> int:
+    """The rise (an index of ``rises``' events) that opens the lips closed at ``fall``: the first
+    at least :data:`MIN_CLOSED_S` after it, where the lips open once between the two; the rise
+    ``rise_at`` nearest the aligner's end may be later, the vowel after the release growing
+    louder (the model hears a stop's aspiration as part of it: its end comes late).  When the
+    sound closes again before ``rise_at`` (another closure), ``rise_at`` is kept."""
+    later = rises[(rises >= fall + MIN_CLOSED_S / HOP_S) & (rises < rise_at)]
+    if not len(later) or np.any((falls > later[0]) & (falls < rise_at)):
+        return rise_at
+    return int(later[0])
 
 
 def bilabial_runs(symbols: Sequence[str]) -> list[tuple[int, int]]:

@@ -134,3 +134,17 @@ def test_a_dip_that_recovers_slowly_is_no_closure():
     audio = np.random.default_rng(11).normal(0.0, 3000.0, n) * 10 ** (gain_db / 20)
     phones = phones_ms(("SI", 100), ("AA", 320), ("M", 160), ("AA", 300), ("SI", 120))
     assert refine_closures(phones, audio, RATE, RATE) == phones
+
+
+def test_the_release_is_the_first_opening_not_the_vowel_growing_louder():
+    # closure 400..460 ms, released into a weak onset that grows 14 dB louder at 520 ms (the
+    # model hears a stop's aspiration as part of it: the aligner's P ends at 520, and so
+    # would its middle fall past the release)
+    audio = murmur_between((0.400, 0.460))
+    onset = slice(round(0.460 * RATE), round(0.520 * RATE))
+    audio[onset] *= 10 ** (-10 / 20)
+    audio[round(0.520 * RATE) :] *= 10 ** (4 / 20)
+    phones = phones_ms(("SI", 100), ("AA", 320), ("P", 100), ("IH", 300), ("SI", 180))
+    out = refine_closures(phones, audio, RATE, RATE)
+    start, end = edges_ms(out, "P")
+    assert start == pytest.approx(400, abs=5) and end == pytest.approx(460, abs=5)
