@@ -232,3 +232,14 @@ def test_every_closure_carries_its_stop(rate):
             assert covers(phones, start, end), (text, rate, start, end, shown)
             # and the face's closed-lips instant (a bilabial's middle) lies in the closure
             assert any(p.symbol in CLOSURES and start <= p.middle < end for p in phones), shown
+
+
+def test_a_released_stop_keeps_its_middle_before_the_release():
+    # harry at 8 kHz, "catch pink": the model hears the P's aspiration as part of the P and
+    # ends it on the vowel's onset; the lips' opening is the burst, not that later rise
+    text = "A rod is used to catch pink salmon."
+    syn = api.synthesize(text, voice="harry", rate_wpm=180, sample_rate=8000)
+    phones = align(syn.samples, 8000, text).phones
+    truth = next(p for p in syn.phones if p.symbol == "P")
+    got = next(p for p in phones if p.symbol == "P")
+    assert truth.start <= got.middle < truth.end, (truth, got)
