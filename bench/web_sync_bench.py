@@ -3,7 +3,9 @@
     python3 bench/web_sync_bench.py                        # 8 utterances, both sizes' fps
     python3 bench/web_sync_bench.py --utterances 20 --json web.json
     python3 bench/web_sync_bench.py --mode browser         # only /?audio=browser
-    python3 bench/web_sync_bench.py --mode browser --size 1280x800 --pages 20
+    python3 bench/web_sync_bench.py --mode browser --size 1280x800
+    python3 bench/web_sync_bench.py --pages 20                # and 20 pages at once, each mode
+    python3 bench/web_sync_bench.py --pages 20 --utterances 0 # only the 20 pages
 
 Starts, as a user does, ``decface server --device sounddevice --output pulse`` against a private
 PulseAudio daemon with a null sink (bench/rig/pulse.py; the monitor captured by ``parec`` in a
@@ -37,7 +39,7 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +52,7 @@ if str(ROOT) not in sys.path:
 
 from bench import av_sync_bench as avb  # noqa: E402
 from bench import avsync as av  # noqa: E402
+from bench import many_pages as many  # noqa: E402
 from bench import page_speed  # noqa: E402
 from bench.browser_rig import CHROMIUM, MUTED, chromium_args  # noqa: E402
 from bench.rig.processes import spawn_decface, wait_for_log  # noqa: E402
@@ -132,7 +135,9 @@ def open_ready(browser: Any, url: str, size: tuple[int, int], fig: dict[str, Any
     fig["startup_ms"] = {k: float(np.median([s[k] for s in steps if k in s])) for k in steps[-1]}
 
 
-def run(n_utterances: int, tmp: Path, size: tuple[int, int] = (512, 320)) -> dict[str, Any]:
+def run(
+    n_utterances: int, tmp: Path, size: tuple[int, int] = (512, 320), pages: int = 0
+) -> dict[str, Any]:
     import trio
     from playwright.sync_api import sync_playwright
 
@@ -150,6 +155,19 @@ def run(n_utterances: int, tmp: Path, size: tuple[int, int] = (512, 320)) -> dic
         url = wait_for_log(web_log, r"decface web: open (\S+)", web, 60).group(1)
         with sync_playwright() as pw:
             browser = _launch(pw)
+            if pages:
+                pages_run = server_pages(browser, url, pages, rig.audio)
+                sink_lat_pages = rig.pulse.sink_latency_us()  # type: ignore[union-attr]
+                if not n_utterances:
+                    rig.capture.stop()  # type: ignore[union-attr]
+                    fig["pages"] = many.analyse(
+                        pages_run,
+                        rig.capture.chunks,  # type: ignore[union-attr]
+                        pages_run.rate,
+                        (sink_lat_pages or 0) / 1000,
+                    )
+                    browser.close()
+                    return fig
             open_ready(browser, url, size, fig)  # page open -> ready, a fresh page each time
             fig["size"] = list(size)
             page = browser.new_page(viewport={"width": size[0], "height": size[1]})
@@ -189,7 +207,29 @@ def run(n_utterances: int, tmp: Path, size: tuple[int, int] = (512, 320)) -> dic
             time.monotonic() - t_start,
         )
         fig["sync"] = avb.analyse(session)
+        if pages:
+            fig["pages"] = many.analyse(
+                pages_run,
+                rig.capture.chunks,  # type: ignore[union-attr]
+                pages_run.rate,
+                (sink_lat_pages or 0) / 1000,
+            )
     return fig
+
+
+def server_pages(browser: Any, url: str, n: int, audio: str) -> many.PagesRun:
+    """``n`` server-mode pages at once (bench/many_pages.py), the sound card's clock read
+    through the audio server."""
+    from audioserver.blocking import BlockingAudioClient
+
+    with BlockingAudioClient.connect(audio) as client:
+        rate = int(client.get_time(0).rate)
+
+        def device_clock() -> avb.Reading:
+            r = client.get_time(0)
+            return avb.Reading(r.time, r.monotonic_ns, r.latency)
+
+        return many.drive(browser, url + "?audio=server", n, "server", device_clock, rate)
 
 
 def run_browser(
@@ -242,12 +282,19 @@ def run_browser(
                 procs.append(spawn_decface(argv, log))
                 m = wait_for_log(log, ready, procs[-1], 60)
             url = m.group(1) + "?audio=browser" + (f"&rate={ctx_rate}" if ctx_rate else "")
+            if pages:  # the many pages first, in a Chromium and a capture of their own
+                with sync_playwright() as pw, MonitorCapture(pa, tmp / "pages_cap.bin") as pcap:
+                    browser = _launch(pw, env={**os.environ, **pa.env})
+                    pages_run = many.drive(browser, url, pages, "browser")
+                    sink_us = pa.sink_latency_us()
+                    browser.close()
+                fig["pages"] = many.analyse(pages_run, pcap.chunks, rate, (sink_us or 0) / 1000)
+                if not n_utterances:
+                    return fig
             with sync_playwright() as pw, MonitorCapture(pa, tmp / "browser_cap.bin") as cap:
                 browser = _launch(pw, env={**os.environ, **pa.env})
                 open_ready(browser, url, size, fig)
                 fig["size"] = list(size)
-                if pages:
-                    fig["pages"] = many_pages(browser, url, pages, audio)
                 page = browser.new_page(viewport={"width": size[0], "height": size[1]})
                 page.goto(url)
                 page.evaluate("window.decface.ready")
@@ -336,83 +383,6 @@ def device_lead_ms(audio_port: int, device: int) -> float:
     return 1000 * float(info["lead_frames"]) / float(info["rate"])
 
 
-def lateness_ms(log: list[dict[str, Any]], states: list[dict[str, Any]], utt: int, t0: int) -> Any:
-    """How late (ms; + = the face shows an earlier moment than the one heard) the frames of
-    utterance ``utt`` were, against the page's own device clock: each frame's utterance time
-    against the device frame heard at its on-screen time (the page's ``soundState()``
-    readings, interpolated), less T0."""
-    st = sorted((s["time_ms"], s["heard"]) for s in states if s and s["heard"] is not None)
-    rate = next(s["rate"] for s in states if s)
-    mine = [f for f in log if f["utterance"] == utt]
-    if not mine or len(st) < 2:
-        return None
-    at = np.array([f["time_ms"] for f in mine])
-    heard = np.interp(at, [a for a, _ in st], [h for _, h in st])
-    return 1000 * ((heard - t0) / rate - np.array([f["local_s"] for f in mine]))
-
-
-def many_pages(browser: Any, url: str, n: int, audio_port: int) -> dict[str, Any]:
-    """``n`` browser-mode pages at once in one Chromium, each speaking its own text at once:
-    each page's lateness (its frames against its own device clock), underruns and lead."""
-    pages = [browser.new_page(viewport={"width": 512, "height": 320}) for _ in range(n)]
-    for p in pages:
-        p.goto(url)
-    for p in pages:
-        p.evaluate("window.decface.ready")
-    for i, p in enumerate(pages):
-        p.evaluate(
-            "([i]) => { window.said = null; window.decface.say(`Page ${i} speaks its own text.`)"
-            ".then((r) => { window.said = r; }, (e) => { window.said = {error: String(e)}; }); }",
-            [i],
-        )
-    states: list[list[dict[str, Any]]] = [[] for _ in pages]
-    said: list[Any] = [None] * n
-    t_end = time.monotonic() + 60
-    while time.monotonic() < t_end:
-        for i, p in enumerate(pages):
-            states[i].append(p.evaluate("window.decface.soundState()"))
-            if said[i] is None:
-                said[i] = p.evaluate("window.said")
-        # each page's device has its own clock: done when each has played its own text
-        if all(
-            s is not None
-            and ("error" in s or (st[-1] and (st[-1]["heard"] or 0) > s["t0"] + s["frames"]))
-            for s, st in zip(said, states, strict=True)
-        ):
-            break
-        time.sleep(0.1)
-    time.sleep(0.5)
-    late, underrun, lead = [], [], []
-    for p, st, s in zip(pages, states, said, strict=True):
-        underrun.append(int(st[-1]["underrun"]))
-        lead.append(device_lead_ms(audio_port, st[-1]["device"]))
-        if s is None or "error" in s:
-            continue
-        ms = lateness_ms(p.evaluate("window.decface.frameLog()"), st, s["utterance"], s["t0"])
-        if ms is not None:
-            late.append(float(np.median(ms)))
-    for p in pages:
-        p.close()
-    return {
-        "pages": n,
-        "spoken": sum(s is not None and "error" not in s for s in said),
-        "late_median_ms": late,
-        "underrun_frames": underrun,
-        "lead_ms": lead,
-    }
-
-
-def report_pages(pages: dict[str, Any]) -> str:
-    late = np.abs(np.array(pages["late_median_ms"] or [np.nan]))
-    return (
-        f"  {pages['pages']} pages at once, each its own text ({pages['spoken']} spoken, "
-        f"{len(pages['late_median_ms'])} shown): |lateness| median {np.median(late):.1f} ms, "
-        f"worst page {np.max(late):.1f} ms (frames against each page's own device clock); "
-        f"pages with underruns {sum(1 for u in pages['underrun_frames'] if u)}; lead median "
-        f"{np.median(pages['lead_ms']):.0f} ms, max {np.max(pages['lead_ms']):.0f} ms"
-    )
-
-
 def report_startup(fig: dict[str, Any]) -> str:
     steps = sorted(fig.get("startup_ms", {}).items(), key=lambda kv: kv[1])
     return "  start-up steps (median ms from navigation): " + ", ".join(
@@ -445,7 +415,6 @@ def report_browser(fig: dict[str, Any]) -> str:
             report_startup(fig),
             *frames_report("browser", fig),
         ]
-        + ([report_pages(fig["pages"])] if "pages" in fig else [])
     )
 
 
@@ -490,9 +459,22 @@ def av_f(x: Any) -> str:
     return "-" if x is None else f"{x:+.1f}"
 
 
+def print_mode(fig: dict[str, Any], single: Callable[[dict[str, Any]], str]) -> None:
+    """A mode's figures: the single page's (``single``), then the many pages'."""
+    if "sync" in fig:
+        print(single(fig))
+    if "pages" in fig:
+        print(many.report(fig["pages"]))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--utterances", type=int, default=8)
+    ap.add_argument(
+        "--utterances",
+        type=int,
+        default=8,
+        help="the single page's utterances (0 with --pages: only the many pages' figures)",
+    )
     ap.add_argument("--json", type=Path, help="write the figures to this file")
     ap.add_argument(
         "--context-rate",
@@ -511,7 +493,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--pages",
         type=int,
         default=0,
-        help="browser mode: also N pages at once, each speaking its own text (e.g. 20)",
+        help="also N pages at once in each mode, each speaking its own text (e.g. 20): each "
+        "page's lateness against the sound heard (bench/many_pages.py)",
     )
     args = ap.parse_args(argv)
     missing = missing_packages(capture=True)
@@ -523,14 +506,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     fig: dict[str, Any] = {}
     if args.mode in ("both", "server"):
         with tempfile.TemporaryDirectory(prefix="web_sync_") as tmp:
-            fig["server"] = run(args.utterances, Path(tmp), size)
-        print(report(fig["server"]))
+            fig["server"] = run(args.utterances, Path(tmp), size, args.pages)
+        print_mode(fig["server"], report)
     if args.mode in ("both", "browser"):
         with tempfile.TemporaryDirectory(prefix="web_sync_browser_") as tmp:
             fig["browser"] = run_browser(
                 args.utterances, Path(tmp), args.context_rate, size, args.pages
             )
-        print(report_browser(fig["browser"]))
+        print_mode(fig["browser"], report_browser)
     if args.json:
         args.json.write_text(json.dumps(avb._jsonable(fig), indent=1) + "\n")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
