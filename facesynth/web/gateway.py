@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -122,6 +123,40 @@ class WebConfig:
         )
 
 
+#: Clock readings :class:`ReadClock` keeps (a tick's each: about a quarter of a second).
+CLOCK_READINGS: int = 8
+
+
+class ReadClock:
+    """The device clock as the gateway read it: of the last :data:`CLOCK_READINGS` readings
+    (each stamped with the middle of its round trip on this host's monotonic clock), the one
+    with the fastest round trip, extrapolated at the device's rate.  A page's ping is answered
+    from it at once (paper §3.2: the device time now), not from a reading of its own that waits
+    its turn on the one audio server connection behind the other pages' — a wait that fell
+    unevenly on the ping's two halves and so into the page's clock offset."""
+
+    def __init__(self) -> None:
+        self.readings: list[tuple[int, int, int, int]] = []  # (rtt ns, mid ns, time, rate)
+
+    def clear(self) -> None:
+        """Forget the readings (a new device clock)."""
+        self.readings = []
+
+    def add(self, sent_ns: int, received_ns: int, device_time: int, rate: int) -> None:
+        """A reading of ``device_time`` (frames at ``rate`` Hz) asked at ``sent_ns`` and
+        answered at ``received_ns``."""
+        mid = (sent_ns + received_ns) // 2
+        self.readings.append((received_ns - sent_ns, mid, device_time, rate))
+        del self.readings[:-CLOCK_READINGS]
+
+    def at(self, local_ns: int) -> int | None:
+        """The device time (frames) at this host's monotonic ``local_ns``; None: no reading."""
+        if not self.readings:
+            return None
+        _, mid, device_time, rate = min(self.readings)
+        return device_time + round((local_ns - mid) * rate / 1e9)
+
+
 @dataclass(eq=False)
 class Page:
     """One connected page: its outbox of replies, the poses not yet sent (one per slot: a newer
@@ -205,6 +240,7 @@ class Gateway:
         self.port = 0
         self.urls: list[str] = []
         self._audio_lock = trio.Lock()
+        self.clock = ReadClock()
         self._mesh_json = b"{}"
         self._index_html = ""
         #: an audio server connection made ahead for the next browser-mode page
@@ -218,7 +254,9 @@ class Gateway:
         """A fresh device clock reading (the frame being heard now)."""
         if self.audio is None:
             raise AudioConnectionError(None, "not connected to the audio server")
+        sent = time.monotonic_ns()
         reading = await self.audio.get_time(device=self.config.device)
+        self.clock.add(sent, time.monotonic_ns(), reading.time, reading.rate)
         self.reading = reading
         return reading
 
@@ -234,10 +272,10 @@ class Gateway:
         for page in list(self.pages):
             page.post(message)
 
-    def broadcast_poses(self, poses: list[tuple[int, bytes]], now: int) -> None:
-        for page in list(self.pages):
-            if page.sound is None:  # a browser-mode page gets its own device's poses
-                page.post_poses(poses, now - self.rate // 10)
+    def server_listeners(self) -> list[Page]:
+        """The pages that show the audio server's device (a browser-mode page gets its own
+        device's poses)."""
+        return [page for page in self.pages if page.sound is None]
 
     async def _follow_audio(self) -> None:
         """Send poses every TICK_S; follow a restarted audio server back (a new clock)."""
@@ -266,6 +304,7 @@ class Gateway:
         audio, reading = conn
         if audio is not self.audio:
             self.audio, self.reading = audio, reading
+            self.clock.clear()
             self.timeline.clear()
             self.painter.origin = reading.time
             self.stream.reset()
@@ -278,8 +317,11 @@ class Gateway:
                 if isinstance(exc, AudioConnectionError):
                     raise
                 raise ConnectionLost(None, str(exc)) from exc
-            due = [(pose.time, pose.pack(self.rate)) for pose in self.stream.due(reading.time)]
-            self.broadcast_poses(due, reading.time)
+            listeners = self.server_listeners()
+            if listeners:  # computed only while a page shows them (nobody else needs them)
+                due = [(p.time, p.pack(self.rate)) for p in self.stream.due(reading.time)]
+                for page in listeners:
+                    page.post_poses(due, reading.time - self.rate // 10)
             self.timeline.prune(reading.time, keep=self.rate)
             await trio.sleep(TICK_S)
 
@@ -428,6 +470,11 @@ class Gateway:
             nursery.start_soon(self._request, page, msg)
 
     async def _pong(self, msg: dict[str, Any]) -> str:
+        """The device time now, from the readings the ticks take (:class:`ReadClock`); a
+        reading of its own only before the first."""
+        now = self.clock.at(time.monotonic_ns()) if self.audio is not None else None
+        if now is not None:
+            return reply("pong", id=msg["id"], t=msg["t"], device_time=now, rate=self.rate)
         try:
             async with self._audio_lock:
                 reading = await self.now()
