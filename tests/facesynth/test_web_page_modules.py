@@ -64,9 +64,9 @@ const store = new PoseStore();
 store.addMessage(buf, Number(process.argv[3]));
 const n = store.length;
 const at = (d) => { const p = store.at(d); return p && { nodes: Array.from(p.nodes),
-  aperture: p.aperture, utterance: p.utterance, t0: p.t0 }; };
+  aperture: p.aperture, utterance: p.utterance, t0: p.t0, time: p.time }; };
 const out = { n, mid: at(Number(process.argv[4])), exact: at(Number(process.argv[5])),
-  before: at(0), again: null };
+  before: at(0), after: at(1e12), again: null };
 store.addMessage(buf, Number(process.argv[3]));  // the same slots again: each replaces its own
 out.again = store.length;
 store.prune(Number(process.argv[5]), 0);
@@ -89,10 +89,14 @@ console.log(JSON.stringify(out));
         np.array(got["exact"]["nodes"]).reshape(-1, 2), exact.nodes, atol=1e-3
     )
     assert got["exact"]["utterance"] == 7 and got["exact"]["t0"] == t0
-    # before the first slot: the first slot's face
+    assert got["mid"]["time"] == mid  # the face shows the moment asked for
+    # before the first slot: the first slot's face; after the last, the last slot's — and each
+    # says it shows that slot's moment, not the one asked for (the frame log's local_s)
     np.testing.assert_allclose(
         np.array(got["before"]["nodes"]).reshape(-1, 2), poses[0].nodes, atol=1e-6
     )
+    assert got["before"]["time"] == poses[0].time
+    assert got["after"]["time"] == poses[-1].time
     # pruning up to b keeps b and what comes after it (and the one slot before it)
     assert got["pruned"] == len(poses) - 5
 

@@ -70,12 +70,14 @@ function deviceTimeAt(ms) {
 let held = false; // window.decface.hold(true): no frame drawn, the face stays as last drawn
 const deviceRate = () => (MODE === "browser" ? sound.rate : clock.rate);
 
-// One frame: nothing in it allocates, parses or touches the layout.
+// One frame: nothing in it allocates, parses or touches the layout.  A callback that runs a
+// refresh or more after its frame began (a busy main thread: many pages on few cores) misses
+// that frame: what it draws is on screen that many refreshes later, and is drawn for then.
 function frame(ts) {
   requestAnimationFrame(frame);
   if (!view || held) return;
   const t0 = performance.now();
-  const shownMs = ts + DISPLAY_DELAY_MS;
+  const shownMs = ts + DISPLAY_DELAY_MS * (1 + Math.max(0, Math.floor((t0 - ts) / DISPLAY_DELAY_MS)));
   const d = deviceTimeAt(shownMs);
   if (d === null) return;
   const t1 = performance.now();
@@ -85,9 +87,10 @@ function frame(ts) {
   view.draw(pose.nodes);
   const t3 = performance.now();
   const rate = deviceRate();
-  const speaking = pose.utterance !== null && d >= pose.t0;
+  // the moment the face drawn shows: d, or the nearest slot's where the poses for d are missing
+  const speaking = pose.utterance !== null && pose.time >= pose.t0;
   frames.push(performance.timeOrigin + shownMs, speaking ? pose.utterance : null,
-    speaking ? (d - pose.t0) / rate : null, pose.aperture);
+    speaking ? (pose.time - pose.t0) / rate : null, pose.aperture);
   poses.prune(d, rate);
   const t4 = performance.now();
   stats.add(0, t1 - t0); stats.add(1, t2 - t1); stats.add(2, t3 - t2); stats.add(3, t4 - t3);

@@ -9,7 +9,7 @@ export class PoseStore {
   constructor() {
     this.poses = []; // sorted by device time: {time, utterance, t0, aperture, nodes}
     // what at() returns: the same object every frame, its nodes filled in place
-    this.mixed = { nodes: null, aperture: 0, utterance: null, t0: 0 };
+    this.mixed = { nodes: null, aperture: 0, utterance: null, t0: 0, time: 0 };
   }
 
   clear() { this.poses = []; }
@@ -37,8 +37,10 @@ export class PoseStore {
   }
 
   // The face at device time d: the two slots around it interpolated (the articulation → node
-  // map is affine, so this is eq. 1's straight line), or the nearest where d is outside them;
-  // null when there are none.  The result is overwritten by the next call.
+  // map is affine, so this is eq. 1's straight line), or the nearest where d is outside them
+  // (its .time says which device time the face shows: d, or that slot's — poses that came too
+  // late for d show an earlier moment, and the frame log says so); null when there are none.
+  // The result is overwritten by the next call.
   at(d) {
     const poses = this.poses;
     let lo = 0, hi = poses.length;
@@ -49,6 +51,7 @@ export class PoseStore {
     if (!a || !b) {
       const p = a || b;
       out.nodes = p.nodes; out.aperture = p.aperture; out.utterance = p.utterance; out.t0 = p.t0;
+      out.time = p.time;
       return out;
     }
     const n = a.nodes.length;
@@ -60,6 +63,7 @@ export class PoseStore {
     out.aperture = a.aperture + s * (b.aperture - a.aperture);
     out.utterance = near.utterance;
     out.t0 = near.t0;
+    out.time = d;
     return out;
   }
 
