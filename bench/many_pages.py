@@ -55,7 +55,12 @@ MIN_SCORE_MIXED = 0.08
 #: The Klatt voices the pages speak in, in turn.
 VOICES = ("paul", "betty", "harry", "frank", "dennis", "kit", "ursula", "wendy")
 AWAIT_JS = """([name, ms]) => Promise.race([
-  name === "ready" ? window.decface.ready : window.said,
+  name === "ready"  // (the page's modules may not have run yet: its load is not waited for)
+    ? new Promise((resolve) => {
+      const t = () => (window.decface ? resolve(window.decface.ready) : setTimeout(t, 50));
+      t();
+    })
+    : window.said,
   new Promise((_, reject) => setTimeout(() => reject(new Error(`no ${name} in ${ms} ms`)), ms)),
 ])"""
 SAY_JS = """([t, v, r]) => {
@@ -142,19 +147,29 @@ def drive(
         browser.new_page(viewport={"width": PAGE_SIZE[0], "height": PAGE_SIZE[1]}) for _ in runs
     ]
     try:
-        for i, page in enumerate(pages):
-            page.goto(url)
-            say(f"page {i} loaded", t_start)
+        for page in pages:  # all load at once: each goto waits only for the response
+            page.goto(url, wait_until="commit")
         for page in pages:
             page.evaluate(AWAIT_JS, ["ready", WAIT_MS])
         say(f"{n} pages ready", t_start)
         run = PagesRun(mode, runs, rate=device_rate, open_s=time.monotonic() - t_start)
         for page, r in zip(pages, runs, strict=True):
             r.offset_ns = page_offset(page)
+
+        # the clocks are read all along (a loaded machine may play a text before its page hears
+        # it was accepted; a device clock may jump): each text is looked for near a reading
+        def read(page: Any, r: PageRun) -> None:
+            if device_clock is not None:
+                run.readings.append(device_clock())
+            else:
+                _read_page(page, r)
+
         for page, r in zip(pages, runs, strict=True):
             page.evaluate(SAY_JS, [r.text, r.voice, r.wpm])
+            read(page, r)
         for page, r in zip(pages, runs, strict=True):
             r.said = page.evaluate(AWAIT_JS, ["said", WAIT_MS])
+            read(page, r)
         say(f"{n} texts accepted", t_start)
         if mode == "server":
             assert device_clock is not None
@@ -202,15 +217,21 @@ def _wait_browser(run: PagesRun, pages: list[Any]) -> None:
     while waiting and time.monotonic() < until:
         for i in sorted(waiting):
             r = run.pages[i]
-            st = pages[i].evaluate("window.decface.soundState()")
-            if not st or st["heard"] is None:
-                continue
-            r.device_rate = int(st["rate"])
-            r.heard.append((st["time_ms"] * 1e6 + r.offset_ns, float(st["heard"])))
+            heard = _read_page(pages[i], r)
             assert r.said is not None
-            if st["heard"] > int(r.said["t0"]) + int(r.said["frames"]):
+            if heard is not None and heard > int(r.said["t0"]) + int(r.said["frames"]):
                 waiting.discard(i)
         time.sleep(0.2)
+
+
+def _read_page(page: Any, r: PageRun) -> float | None:
+    """A reading of a browser-mode page's clock (kept in ``r.heard``): the device frame heard."""
+    st = page.evaluate("window.decface.soundState()")
+    if not st or st["heard"] is None:
+        return None
+    r.device_rate = int(st["rate"])
+    r.heard.append((st["time_ms"] * 1e6 + r.offset_ns, float(st["heard"])))
+    return float(st["heard"])
 
 
 def _expected_browser(r: PageRun, t0: int) -> int | None:
@@ -261,6 +282,9 @@ def analyse(
         ok = score >= (MIN_SCORE_MIXED if mixed else MIN_SCORE_ALONE)
         found.append(
             {
+                "t0": t0,
+                "frames": int(r.said["frames"]),
+                "expected_ns": expected,
                 "utterance": utt,
                 "score": score,
                 "found": ok,

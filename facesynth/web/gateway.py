@@ -84,6 +84,8 @@ OUTBOX: int = 512
 AUTH_TIMEOUT_S: float = 10.0
 #: Most pages connected at once.
 MAX_PAGES: int = 256
+#: Seconds an idle HTTP connection is kept open (as nginx's default) for the page's next request.
+KEEP_ALIVE_S: float = 75.0
 #: Binary messages (sound, poses of a browser-mode page) a page's outbox holds before the page
 #: is closed as too slow.
 BINARY_OUTBOX: int = 64
@@ -668,6 +670,10 @@ class Gateway:
             hc.bind = [f"{_bracket(config.listen[0])}:{config.listen[1]}"]
             hc.websocket_max_message_size = MAX_MESSAGE_BYTES
             hc.accesslog = None
+            # a browser reuses an idle connection for the next request: closed by the server
+            # at the moment it does (hypercorn's 5 s by default; a loaded machine's twenty
+            # pages load for longer), the page's load fails (ERR_EMPTY_RESPONSE)
+            hc.keep_alive_timeout = KEEP_ALIVE_S
             hc.errorlog = logging.getLogger("face.web.http")
             if config.tls_cert:
                 hc.certfile = config.tls_cert

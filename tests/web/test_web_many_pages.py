@@ -15,15 +15,23 @@ from tests.web.web_rig import chromium_browser, web_system
 pytestmark = pytest.mark.long
 
 PAGES = 20
+#: Each page's size: small, so that twenty software-GL pages fit a loaded 2-core machine's minute
+#: (bench/web_sync_bench.py --pages 20 measures them at 512x320).
+VIEWPORT = {"width": 256, "height": 160}
 #: Waits on a page's promise (window.decface.ready, window.said) fail after this (ms).
 WAIT_MS = 120_000
 BOUNDED_JS = """([name, ms]) => Promise.race([
-  name === "ready" ? window.decface.ready : window.said,
+  name === "ready"  // (the page's modules may not have run yet: its load is not waited for)
+    ? new Promise((resolve) => {
+      const t = () => (window.decface ? resolve(window.decface.ready) : setTimeout(t, 50));
+      t();
+    })
+    : window.said,
   new Promise((_, reject) => setTimeout(() => reject(new Error(`no ${name} in ${ms} ms`)), ms)),
 ])"""
 #: Generous bounds for a loaded 2-core CI machine (ms): the bench measures the real figure.
 LATE_MEDIAN_MS = 40.0
-LATE_P95_MS = 80.0
+LATE_MAX_MS = 80.0
 
 
 def _device_clock(audio_port: int, samples: int = 20) -> tuple[float, float]:
@@ -39,9 +47,9 @@ def test_twenty_pages_at_once_each_speak_their_own_text_and_none_is_late(tmp_pat
     with web_system(tmp_path) as system, chromium_browser() as browser:
         # each page in a context (a window) of its own: a page in a background tab of one
         # window draws no frames
-        pages = [browser.new_page(viewport={"width": 512, "height": 320}) for _ in range(PAGES)]
-        for page in pages:
-            page.goto(system.url + "?audio=server")
+        pages = [browser.new_page(viewport=VIEWPORT) for _ in range(PAGES)]
+        for page in pages:  # all load at once: each goto waits only for the response
+            page.goto(system.url + "?audio=server", wait_until="commit")
         for page in pages:
             page.evaluate(BOUNDED_JS, ["ready", WAIT_MS])
         # a page's times are epoch ms (performance.timeOrigin + now(): the system clock, as
@@ -75,4 +83,5 @@ def test_twenty_pages_at_once_each_speak_their_own_text_and_none_is_late(tmp_pat
         due = (zero + mono_ns * rate / 1e9 - np.array([t0[f["utterance"]] for f in frames])) / rate
         late_ms.append(float(np.median(1000 * (due - np.array([f["local_s"] for f in frames])))))
     late = np.abs(np.array(late_ms))
-    assert np.median(late) < LATE_MEDIAN_MS and np.percentile(late, 95) < LATE_P95_MS, late_ms
+    # none late: every page within the generous bound, and most well within it
+    assert np.median(late) < LATE_MEDIAN_MS and np.max(late) < LATE_MAX_MS, late_ms
