@@ -230,12 +230,17 @@ class FaceLoop:
         r = self.reading
         return None if r is None else r.time + r.latency
 
+    def forget(self) -> None:
+        """The audio server is lost: the utterances known belong to its clock, so they go — at
+        the loss, not at the reconnection, since ttsd may reconnect first and announce speech
+        on the new clock before the face is back."""
+        self.timeline.clear()
+
     def rebase(self, audio: AudioClient, reading: TimeReading) -> None:
         """Follow a new audio server connection whose clock starts afresh (a restarted
-        server): the utterances known belong to the old clock, so they go."""
+        server); what was known of the old clock went at the loss (:meth:`forget`)."""
         self.audio = audio
         self.reading = reading
-        self.timeline.clear()
         self.pacer = FramePacer(self.rate, self.config.fps)
         self.painter.origin = reading.time
 
@@ -478,11 +483,18 @@ async def run_face(
                     nursery.cancel_scope.cancel()  # the face is done: not a lost link
                     await trio.sleep_forever()
 
+                said_change = audio_changes(config, say)
+
+                def changed(change: LinkChange) -> None:
+                    if change.state is LinkState.LOST:
+                        loop.forget()
+                    said_change(change)
+
                 # the audio server went away: the last face stays up, the loop follows it back
                 await stay_connected(
                     lambda: audio_link(config, rate),
                     frames,
-                    on_change=audio_changes(config, say),
+                    on_change=changed,
                     first=audio_link(config, rate, (audio, first)),
                 )
     finally:

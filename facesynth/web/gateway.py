@@ -287,6 +287,8 @@ class Gateway:
         def changed(change: LinkChange) -> None:
             if change.state is LinkState.LOST:
                 self.audio = None
+                # its utterances go now: ttsd may be back first, with speech on the new clock
+                self.timeline.clear()
                 self.notify(f"lost the audio server ({change.error}); reconnecting")
             elif change.state is LinkState.RECONNECTED:
                 self.notify("reconnected to the audio server; its clock starts afresh")
@@ -307,7 +309,6 @@ class Gateway:
         if audio is not self.audio:
             self.audio, self.reading = audio, reading
             self.clock.clear()
-            self.timeline.clear()
             self.painter.origin = reading.time
             self.stream.reset()
             self.broadcast(reply("epoch"))
