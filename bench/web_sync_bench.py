@@ -252,7 +252,9 @@ def run_browser(
     # the texts' references (synthesized here, to judge what was played) before any page is
     # open: synthesizing one is a burst of CPU that, on this 2-core machine, stalled the page
     # being measured between its sentences (an underrun in the silence)
-    items = [(avb.WARMUP, plan[0][1], plan[0][2], True)] + [(t, v, w, False) for t, v, w in plan]
+    items = [(t, v, w, False) for t, v, w in plan]
+    if plan:  # the warm-up sentence too, in the first sentence's voice (none with --utterances 0)
+        items.insert(0, (avb.WARMUP, plan[0][1], plan[0][2], True))
     for text, voice, wpm, _ in items:
         avb._reference(text, voice, wpm, rate)
     audio, tts, webp = free_ports(3)
