@@ -61,21 +61,11 @@ from bench.rig.system import running_system  # noqa: E402
 
 TARGETS = {"median_ms": 15.0, "ready_ms": 1000.0, "fps_512": 60.0}
 BROWSER_TARGETS = {"median_ms": 10.0, "p95_ms": 20.0, "text_ms": 250.0}
-NOW_JS = "performance.timeOrigin + performance.now()"
 
 
-def page_clock(page: Any, samples: int = 30) -> float:
-    """Offset (ns) from the page's clock (epoch ms: timeOrigin + now()) to CLOCK_MONOTONIC:
-    mono_ns = page_ms * 1e6 + offset; of ``samples`` timed evaluations the fastest is kept."""
-    best: tuple[int, float] | None = None
-    for _ in range(samples):
-        a = time.monotonic_ns()
-        ms = float(page.evaluate(NOW_JS))
-        b = time.monotonic_ns()
-        if best is None or b - a < best[0]:
-            best = (b - a, (a + b) / 2 - ms * 1e6)
-    assert best is not None
-    return best[1]
+def page_clock(page: Any) -> float:
+    """Offset (ns) from the page's clock to CLOCK_MONOTONIC, by the fastest of 30 evaluations."""
+    return many.page_offset(page, samples=30)
 
 
 #: The page sizes whose frames/s are measured (the target names the first).

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from audioserver.blocking import BlockingAudioClient
+from bench.many_pages import AWAIT_JS
 from tests.web.web_rig import chromium_browser, web_system
 
 pytestmark = pytest.mark.long
@@ -20,15 +21,6 @@ PAGES = 20
 VIEWPORT = {"width": 256, "height": 160}
 #: Waits on a page's promise (window.decface.ready, window.said) fail after this (ms).
 WAIT_MS = 120_000
-BOUNDED_JS = """([name, ms]) => Promise.race([
-  name === "ready"  // (the page's modules may not have run yet: its load is not waited for)
-    ? new Promise((resolve) => {
-      const t = () => (window.decface ? resolve(window.decface.ready) : setTimeout(t, 50));
-      t();
-    })
-    : window.said,
-  new Promise((_, reject) => setTimeout(() => reject(new Error(`no ${name} in ${ms} ms`)), ms)),
-])"""
 #: Generous bounds for a loaded 2-core CI machine (ms): the bench measures the real figure.
 LATE_MEDIAN_MS = 40.0
 LATE_MAX_MS = 80.0
@@ -51,7 +43,7 @@ def test_twenty_pages_at_once_each_speak_their_own_text_and_none_is_late(tmp_pat
         for page in pages:  # all load at once: each goto waits only for the response
             page.goto(system.url + "?audio=server", wait_until="commit")
         for page in pages:
-            page.evaluate(BOUNDED_JS, ["ready", WAIT_MS])
+            page.evaluate(AWAIT_JS, ["ready", WAIT_MS])
         # a page's times are epoch ms (performance.timeOrigin + now(): the system clock, as
         # Python's time.time()); onto CLOCK_MONOTONIC, where the device clock's readings are
         # (timed evaluations, as the bench does, would take minutes with twenty pages drawing)
@@ -62,7 +54,7 @@ def test_twenty_pages_at_once_each_speak_their_own_text_and_none_is_late(tmp_pat
                 "([i]) => { window.said = window.decface.say(`Page ${i}.`, {rate: 600}); }",
                 [i],
             )
-        said = [page.evaluate(BOUNDED_JS, ["said", WAIT_MS]) for page in pages]
+        said = [page.evaluate(AWAIT_JS, ["said", WAIT_MS]) for page in pages]
         last_end = max(s["t0"] + s["frames"] for s in said)
         rate, zero = _device_clock(system.ports[0])
         until = time.monotonic() + (last_end - (zero + time.monotonic_ns() * rate / 1e9)) / rate
