@@ -31,6 +31,10 @@ def resample(mono: np.ndarray, rate: int, to_rate: int) -> np.ndarray:
     its MP4's 48 kHz sound) is the same filter computed here (:func:`upsample`), which spares
     a process scipy.signal's import (~1.5 CPU s, more than a short clip's render)."""
     x = np.asarray(mono, dtype=np.float64)
+    if x.ndim != 1:
+        raise ValueError(
+            f"resample takes mono samples, shape (frames,), not {x.shape}: mix_down first"
+        )
     if rate <= 0 or to_rate <= 0:
         raise ValueError(f"sample rates must be positive, got {rate} and {to_rate} Hz")
     if rate == to_rate or not len(x):

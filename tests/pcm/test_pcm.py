@@ -130,6 +130,12 @@ def test_resample_refuses_a_rate_of_zero():
         resample(np.zeros(10), 0, 8000)
 
 
+@pytest.mark.parametrize("to", [16000, 22050])  # a whole-number ratio and another
+def test_resample_refuses_frames_of_channels(to):
+    with pytest.raises(ValueError, match="mix_down"):
+        resample(np.zeros((100, 2)), 8000, to)
+
+
 def test_to_int16_rounds_and_clips():
     assert np.array_equal(to_int16(np.array([-2.0, 0.5, 2.0])), [-32768, 16384, 32767])
     assert np.array_equal(to_int16(np.array([1.4, 40000.0]), scale=1.0), [1, 32767])
