@@ -150,8 +150,6 @@ class Context(NamedTuple):
     before_pause: list[bool]
     #: it is the stressed vowel of the last content word before a pause (the hat's fall)
     last_accent: list[bool]
-    #: its word ends a phrase
-    final_word: list[bool]
 
 
 def context(segs: list[Seg]) -> Context:
@@ -178,9 +176,7 @@ def context(segs: list[Seg]) -> Context:
             accent_seen = False
         elif not accent_seen and s.syllabic and s.stress == 1 and s.content:
             last_accent[i] = accent_seen = True
-    final_words = {s.word for s in segs if s.phrase_final}
-    final_word = [s.word in final_words for s in segs]
-    return Context(in_coda, before_pause, last_accent, final_word)
+    return Context(in_coda, before_pause, last_accent)
 
 
 def _postvocalic(s: Seg, nxt: Seg | None, clause_final: bool) -> float:

@@ -115,14 +115,19 @@ def cut_sentence(
         word = word[: word.index(" ")] if " " in word else word
         ahead.append([] if _rank(rest, at) == 0 else word)
         rest = rest[at + 1 :]
-        limit = min(most, 2 * max(at, least))
+        limit = _doubled(max(at, least), most)
     last = len(parts) - 1
     return [Part(p, i > 0, i < last, a) for i, (p, a) in enumerate(zip(parts, ahead, strict=True))]
 
 
 def next_limit(part: Part, most: int = MOST_PHONEMES) -> int:
     """The longest piece that may follow ``part``: twice its length, at most ``most``."""
-    return min(most, 2 * len(part.phonemes))
+    return _doubled(len(part.phonemes), most)
+
+
+def _doubled(length: int, most: int) -> int:
+    """The longest piece after one of ``length``: each at most twice the one before."""
+    return min(most, 2 * length)
 
 
 __all__ = [
