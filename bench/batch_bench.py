@@ -61,6 +61,7 @@ import multiprocessing
 import multiprocessing.queues
 import multiprocessing.synchronize
 import os
+import queue
 import re
 import resource
 import shutil
@@ -308,7 +309,7 @@ def _plain_process(
     jobs = (jobs * (1 + lines // len(jobs)))[:lines]
     with tempfile.TemporaryDirectory(prefix="batch-bench-plain-") as tmp:
         with output_token(Path(tmp)) as into:
-            ready.wait()
+            ready.wait(timeout=600)  # a sibling that died breaks it: this one fails too
             t, cpu = time.perf_counter(), time.process_time()
             outcomes = [run_job(job, None, into) for job in jobs]
             wall, cpu = time.perf_counter() - t, time.process_time() - cpu
@@ -331,7 +332,16 @@ def plain(manifest: Path, processes: int, lines: int) -> Plain:
     ]
     for proc in procs:
         proc.start()
-    got = [done.get() for _ in procs]
+    got: list[tuple[float, float, float, float]] = []
+    while len(got) < len(procs):  # a process that fails puts nothing: stop, do not wait forever
+        try:
+            got.append(done.get(timeout=1.0))
+        except queue.Empty:
+            failed = [proc.exitcode for proc in procs if proc.exitcode]
+            if failed:
+                for proc in procs:
+                    proc.kill()
+                raise SystemExit(f"a plain process failed ({failed[0]})") from None
     for proc in procs:
         proc.join()
         if proc.exitcode:
