@@ -36,7 +36,7 @@ def test_a_set_of_short_sentences_is_spoken_at_the_rate(rate):
         utt = analyze(text, rate_wpm=rate)
         words += len(text.split())
         samples += utt.phones[-1].end
-    measured = words * 60 * 8000 / samples
+    measured = words * 60 * utt.sample_rate / samples
     assert abs(measured - rate) <= RATE_TOLERANCE * rate, (rate, measured)
 
 
@@ -170,7 +170,7 @@ def test_sentence_by_sentence_keeps_the_rate_of_the_whole(rate):
     whole = analyze(PARAGRAPH, rate_wpm=rate)
     expected = words_per_minute(whole.phones, whole.sample_rate, len(whole.words))
     # each part has its own leading silence where the whole has one: a little slower
-    assert 0.97 * expected <= words * 60 * 8000 / samples <= expected
+    assert 0.97 * expected <= words * 60 * whole.sample_rate / samples <= expected
 
 
 @pytest.mark.parametrize(
