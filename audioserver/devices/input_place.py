@@ -9,7 +9,8 @@ frames (a busy host) sees a later clock, and under load a sound server's record 
 through PulseAudio) is counted late or early, either way.  So:
 
 * the offset is the smallest observation of the last ``window_s``, and is moved only when
-  that moves by more than ``reanchor_s`` (a late wake-up does not move it);
+  that moves by more than ``reanchor_s`` (a late wake-up does not move it; an early one that
+  has left the window no longer holds it down);
 * **a gap**: frames lost before PortAudio (through PulseAudio under load they are, with no
   overflow flag) make every later observation larger by the frames lost: the input delivered
   fewer frames than the device clock says elapsed.  A run of readings all above the offset by
@@ -110,7 +111,14 @@ class InputPlacement:
                 return out, 0
             later = min(o for _, o in self._run)
             if later <= self._band + self.threshold:  # within the noise seen before: not a gap
-                return out + self._release(), 0
+                out += self._release()
+                # ... but the offset follows the window's least reading, as below: an early
+                # reading that has left the window no longer holds it down
+                best = min(o for _, o in window)
+                if abs(best - offset) <= self.threshold:
+                    return out, 0
+                self._move(best)  # (nothing is held now)
+                return out, best - offset
             # every reading of the run came later than any before it: frames were lost
             window.clear()
             window.extend(self._run)
@@ -125,6 +133,9 @@ class InputPlacement:
         jump = best - offset
         out += self._move(best)
         out.append((best + first, block))
+        if overflowed and jump > 0:  # the frames PortAudio said it lost
+            self.gaps += 1
+            self.frames_lost += jump
         return out, jump
 
     def _release(self) -> list[tuple[int, np.ndarray]]:

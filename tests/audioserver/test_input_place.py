@@ -102,3 +102,28 @@ def test_readings_scattered_both_ways_by_a_fragment_are_not_gaps():
     scatter = np.repeat(rng.choice([-160, 0, 160], size=40), 3)
     _, _ = _feed(place, 120, late=lambda i: int(scatter[i]))
     assert place.gaps == 0
+
+
+def test_one_early_reading_does_not_hold_the_offset_down():
+    place = InputPlacement(RATE)
+    # a fragment counted early once: one reading 20 ms early, then steady readings
+    placed, jumps = _feed(place, 300, late=lambda i: -160 if i == 20 else 0)
+    assert place.offset == 1000 and jumps == [-160, 160]
+    times, frames = _times(placed[80:])  # once the early reading has left the 0.5 s window
+    assert np.array_equal(times, 1000 + frames)
+
+
+def test_a_loss_soon_after_a_stall_is_found():
+    place = InputPlacement(RATE)
+    # a 30 ms stall, then 25 ms of frames lost 50 ms later
+    placed, _ = _feed(place, 200, lost_at=35, lost=200, late=lambda i: 240 if i == 30 else 0)
+    assert place.offset == 1200
+    times, frames = _times(placed[-40:])
+    assert np.array_equal(times, 1000 + frames)
+
+
+def test_an_overflow_counts_the_frames_it_lost():
+    place = InputPlacement(RATE)
+    _feed(place, 10)
+    place.place(np.zeros(BLOCK, np.float32), 100 * MS, 1000 + 11 * BLOCK - 1 + 400, overflowed=True)
+    assert place.gaps == 1 and place.frames_lost == 400
