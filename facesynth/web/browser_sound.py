@@ -83,7 +83,6 @@ class BrowserSound:
         self.owner: AudioClient | None = None
         self.device = -1
         self.rate = BROWSER_RATE
-        self.lead_frames = 0
         self.lead = AdaptiveLead()
         #: the lead (ms) the audio server takes with now
         self.lead_set_ms = 0.0
@@ -120,7 +119,6 @@ class BrowserSound:
             opened = await self.owner.open_stream_device(rate, lead_ms=self.lead_set_ms)
         self.device = int(opened["device"])
         self.rate = int(opened["rate"])
-        self.lead_frames = int(opened["lead_frames"])
         log.info("page sound: stream device %d at %d Hz", self.device, self.rate)
         return opened
 
@@ -196,7 +194,6 @@ class BrowserSound:
         lead_ms: float | None = None
         if abs(self.lead.lead_ms - self.lead_set_ms) >= LEAD_RESOLUTION_MS:
             lead_ms = self.lead_set_ms = self.lead.lead_ms
-            self.lead_frames = round(lead_ms * self.rate / 1000)
         got = await self.owner.stream_take(self.device, lead_ms=lead_ms)
         if got.frames:
             self.taken = got.time + got.frames
