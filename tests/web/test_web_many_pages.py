@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from audioserver.blocking import BlockingAudioClient
-from bench.many_pages import AWAIT_JS, page_offset
+from bench.many_pages import AWAIT_JS
 from tests.web.web_rig import chromium_browser, web_system
 
 pytestmark = pytest.mark.long
@@ -44,11 +44,10 @@ def test_twenty_pages_at_once_each_speak_their_own_text_and_none_is_late(tmp_pat
             page.goto(system.url + "?audio=server", wait_until="commit")
         for page in pages:
             page.evaluate(AWAIT_JS, ["ready", WAIT_MS])
-        # a page's times are epoch ms (performance.timeOrigin + now()), put onto CLOCK_MONOTONIC,
-        # where the device clock's readings are: measured on the first page, by the fastest of a
-        # few timed evaluations, not assumed to be Python's time.time() (all twenty timed would
-        # take minutes while they draw)
-        offset = page_offset(pages[0])
+        # a page's times are epoch ms (performance.timeOrigin + now(): the system clock, as
+        # Python's time.time()); onto CLOCK_MONOTONIC, where the device clock's readings are
+        # (timed evaluations, as the bench does, would take minutes with twenty pages drawing)
+        offset = time.monotonic_ns() - time.time_ns()
         # all twenty at once (each page's say is its own request), then the answers
         for i, page in enumerate(pages):
             page.evaluate(
